@@ -1,0 +1,288 @@
+"""Closed-loop right-hand side and fixed-step RK4 kernels (single run and batch).
+
+The kernel is specialised on a controller's three ``@njit`` functions (see
+``core.controllers``). The state is two arrays integrated together: X = [x, y, ψ, v, r,
+δs_actuator, δb_actuator] and Z, the controller's state (no slicing in the hot path: each
+array view would cost the refcount traffic that made a first version 8× slower).
+Fourth order when the law is evaluated in every stage; with ``hold_every = h > 0`` the
+rudder command is computed every h steps and held (digital control), while controller
+states are still integrated with the plant.
+"""
+import numpy as np
+from numba import njit, prange
+
+from . import JIT_OPTIONS, jit
+
+from .controllers import MCOS, MSIN, N_MEAS, N_SENSED
+from .reference import N_REF
+from .vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, Y_POS, plant_matrices, plant_rhs,
+                      vary_coefficients)
+
+N_ACT = 2
+N_FIXED = N_PLANT + N_ACT  # plant + actuator states before the controller state
+
+# Disturbance channels (column 0 of a disturbance row).
+DIST_STERN, DIST_BOW, DIST_SWAY, DIST_YAW = 0.0, 1.0, 2.0, 3.0
+# Actuator vector layout: limit (deg), rate limit (deg/T, 0 = none), servo time constant (T).
+ACT_LIMIT, ACT_RATE, ACT_TAU = range(3)
+# Divergence bounds: |ỹ| (L), |ψ̃| (rad), |rudder command| (deg).
+LIM_EY, LIM_EPSI, LIM_CMD = range(3)
+
+COS_PSI_MIN = 1e-3  # |cos ψ| below this is the laws' singularity (ψ within 0.057° of ±90°)
+
+STATUS_OK, STATUS_DIVERGED, STATUS_SINGULAR, STATUS_NONFINITE, STATUS_RUDDER = range(5)
+STATUS_NAMES = ("stable", "diverged", "singular", "non-finite", "rudder-runaway")
+
+# Metric accumulator layout (samples at every step start and at the final time).
+(M_SSE_Y, M_SSE_PSI, M_MAX_EY, M_MAX_EPSI, M_MIN_CS, M_MAX_CS, M_MIN_CB, M_MAX_CB,
+ M_MIN_AS, M_MAX_AS, M_MIN_AB, M_MAX_AB, M_NSAT, M_N,
+ M_TSSE_Y, M_TSSE_PSI, M_TMAX_EY, M_TMAX_EPSI, M_TN) = range(19)
+N_METRICS = 19
+
+# Saved signals besides the state: reference (6), commands (2), applied rudders (2).
+N_SAVED_EXTRA = N_REF + 4
+
+
+@jit(inline="always")
+def _mix64(z):
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@jit(inline="always")
+def gaussian(seed, run, sample, channel):
+    """Counter-based N(0, 1) draw (splitmix64 + Box-Muller): the same numbers for
+    the same (seed, run, sample, channel) whatever the thread or worker."""
+    key = _mix64(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(run))
+    key = _mix64(key ^ (np.uint64(sample) * np.uint64(0xD1B54A32D192ED03)))
+    a = _mix64(key + np.uint64(2 * channel + 1))
+    b = _mix64(key + np.uint64(2 * channel + 2))
+    u1 = ((a >> np.uint64(11)) + np.uint64(1)) * (1.0 / 9007199254740993.0)
+    u2 = (b >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+@jit(inline="always")
+def closed_loop_rhs(t, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff,
+                    varied, var, cbuf, pm,
+                    drag_xi, drag_w, dist, act, sines, offset, breaks, coefs, npieces,
+                    ref, meas, dX, dZ):
+    """dX/dt, dZ/dt of the closed loop at (t, X, Z). Fills ``ref`` and ``meas``.
+
+    Returns (status, stern command, bow command, stern applied, bow applied), rudders in deg.
+    """
+    du = 0.0
+    u = coeff[U]
+    if varied:
+        du = vary_coefficients(t, coeff, var, cbuf)
+        plant_matrices(cbuf, pm)
+        u = cbuf[U]
+    reference(t, sines, offset, breaks, coefs, npieces, ref)
+    for i in range(N_PLANT):
+        meas[i] = X[i] + noise[i]
+    psi = X[PSI]
+    cos_t, sin_t = np.cos(psi), np.sin(psi)
+    if noise[PSI] == 0.0:
+        meas[MCOS], meas[MSIN] = cos_t, sin_t
+    else:
+        meas[MCOS], meas[MSIN] = np.cos(meas[PSI]), np.sin(meas[PSI])
+    meas[N_PLANT] = u * sin_t + X[V] * cos_t + noise[N_PLANT]
+    if abs(meas[MCOS]) < COS_PSI_MIN:
+        return STATUS_SINGULAR, 0.0, 0.0, 0.0, 0.0
+    if held:
+        cmd_s, cmd_b = hold_cmd[0], hold_cmd[1]
+    else:
+        cmd_s, cmd_b = command(t, meas, ref, cp, Z)
+    lim = act[ACT_LIMIT]
+    sat_s = min(lim, max(-lim, cmd_s))
+    sat_b = min(lim, max(-lim, cmd_b))
+    rate = act[ACT_RATE]
+    if rate > 0.0:
+        app_s, app_b = X[N_PLANT], X[N_PLANT + 1]
+        tau = act[ACT_TAU]
+        dX[N_PLANT] = min(rate, max(-rate, (sat_s - app_s) / tau))
+        dX[N_PLANT + 1] = min(rate, max(-rate, (sat_b - app_b) / tau))
+    else:
+        app_s, app_b = sat_s, sat_b
+        dX[N_PLANT] = 0.0
+        dX[N_PLANT + 1] = 0.0
+    in_s, in_b, f_sway, f_yaw = app_s, app_b, 0.0, 0.0
+    for k in range(dist.shape[0]):
+        if dist[k, 2] <= t < dist[k, 3]:
+            ch, mag = dist[k, 0], dist[k, 1]
+            if ch == DIST_STERN:
+                in_s += mag
+            elif ch == DIST_BOW:
+                in_b += mag
+            elif ch == DIST_SWAY:
+                f_sway += mag
+            else:
+                f_yaw += mag
+    ydd, psidd = plant_rhs(pm, u, du, X, cos_t, sin_t, in_s, in_b, f_sway, f_yaw, drag_xi, drag_w, dX)
+    state_rate(t, meas, ref, cp, Z, ydd, psidd, dZ)
+    return STATUS_OK, cmd_s, cmd_b, app_s, app_b
+
+
+@jit
+def init_metrics(metrics):
+    metrics[:] = 0.0
+    for k in (M_MIN_CS, M_MIN_CB, M_MIN_AS, M_MIN_AB):
+        metrics[k] = np.inf
+    for k in (M_MAX_CS, M_MAX_CB, M_MAX_AS, M_MAX_AB):
+        metrics[k] = -np.inf
+
+
+@jit(inline="always")
+def _accumulate(metrics, ey, ep, cmd_s, cmd_b, app_s, app_b, lim, in_tail):
+    metrics[M_SSE_Y] += ey * ey
+    metrics[M_SSE_PSI] += ep * ep
+    metrics[M_MAX_EY] = max(metrics[M_MAX_EY], abs(ey))
+    metrics[M_MAX_EPSI] = max(metrics[M_MAX_EPSI], abs(ep))
+    metrics[M_MIN_CS] = min(metrics[M_MIN_CS], cmd_s)
+    metrics[M_MAX_CS] = max(metrics[M_MAX_CS], cmd_s)
+    metrics[M_MIN_CB] = min(metrics[M_MIN_CB], cmd_b)
+    metrics[M_MAX_CB] = max(metrics[M_MAX_CB], cmd_b)
+    metrics[M_MIN_AS] = min(metrics[M_MIN_AS], app_s)
+    metrics[M_MAX_AS] = max(metrics[M_MAX_AS], app_s)
+    metrics[M_MIN_AB] = min(metrics[M_MIN_AB], app_b)
+    metrics[M_MAX_AB] = max(metrics[M_MAX_AB], app_b)
+    if abs(cmd_s) > lim or abs(cmd_b) > lim:
+        metrics[M_NSAT] += 1.0
+    metrics[M_N] += 1.0
+    if in_tail:
+        metrics[M_TSSE_Y] += ey * ey
+        metrics[M_TSSE_PSI] += ep * ep
+        metrics[M_TMAX_EY] = max(metrics[M_TMAX_EY], abs(ey))
+        metrics[M_TMAX_EPSI] = max(metrics[M_TMAX_EPSI], abs(ep))
+        metrics[M_TN] += 1.0
+
+
+@jit
+def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag_xi, drag_w, dist, act,
+            sines, offset, breaks, coefs, npieces, x0, dt, n_steps, hold_every, save_every,
+            noise_std, seed, run_id, limits, t_tail, out_t, out_x, out_extra, out_cs, metrics):
+    """Integrate one closed loop from t = 0 to n_steps·dt with classical RK4.
+
+    Saves every ``save_every`` steps (0: nothing) into the ``out_*`` arrays, accumulates
+    ``metrics``, and stops at the first failure. Returns (status, t_fail, n_saved).
+    """
+    nz = cs0.shape[0]
+    X = np.zeros(N_FIXED)
+    X[:N_PLANT] = x0
+    Z = cs0.copy()
+    Xs = np.empty(N_FIXED)
+    Zs = np.empty(nz)
+    kx1, kx2, kx3, kx4 = (np.empty(N_FIXED), np.empty(N_FIXED), np.empty(N_FIXED),
+                          np.empty(N_FIXED))
+    kz1, kz2, kz3, kz4 = np.empty(nz), np.empty(nz), np.empty(nz), np.empty(nz)
+    cbuf = coeff.copy()
+    pm = np.empty(N_PM)
+    plant_matrices(coeff, pm)
+    ref = np.empty(N_REF)
+    meas = np.empty(N_MEAS)
+    noise = np.zeros(N_MEAS)
+    hold_cmd = np.zeros(2)
+    use_noise = False
+    for i in range(N_SENSED):
+        if noise_std[i] != 0.0:
+            use_noise = True
+    varied = False
+    for k in range(N_COEFF):
+        if var[0, k] != 0.0:
+            varied = True
+    lim = act[ACT_LIMIT]
+    init_metrics(metrics)
+    n_saved = 0
+    hdt = 0.5 * dt
+    for i in range(n_steps + 1):
+        t = i * dt
+        sample = hold_every == 0 or i % hold_every == 0
+        if use_noise and sample:
+            for ch in range(N_SENSED):
+                noise[ch] = noise_std[ch] * gaussian(seed, run_id, i, ch)
+        held = hold_every > 0 and not sample
+        st, cmd_s, cmd_b, app_s, app_b = closed_loop_rhs(
+            t, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff, varied, var, cbuf, pm, drag_xi,
+            drag_w, dist, act, sines, offset, breaks, coefs, npieces, ref, meas, kx1, kz1)
+        if st != STATUS_OK:
+            return st, t, n_saved
+        hold_cmd[0] = cmd_s
+        hold_cmd[1] = cmd_b
+        ey = X[Y_POS] - ref[0]
+        ep = X[PSI] - ref[3]
+        if not (np.isfinite(ey) and np.isfinite(ep) and np.isfinite(cmd_s)
+                and np.isfinite(cmd_b)):
+            return STATUS_NONFINITE, t, n_saved
+        if abs(ey) > limits[LIM_EY] or abs(ep) > limits[LIM_EPSI]:
+            return STATUS_DIVERGED, t, n_saved
+        if abs(cmd_s) > limits[LIM_CMD] or abs(cmd_b) > limits[LIM_CMD]:
+            return STATUS_RUDDER, t, n_saved
+        _accumulate(metrics, ey, ep, cmd_s, cmd_b, app_s, app_b, lim, t >= t_tail)
+        if save_every > 0 and i % save_every == 0:
+            out_t[n_saved] = t
+            for j in range(N_FIXED):
+                out_x[n_saved, j] = X[j]
+            for j in range(N_REF):
+                out_extra[n_saved, j] = ref[j]
+            out_extra[n_saved, N_REF] = cmd_s
+            out_extra[n_saved, N_REF + 1] = cmd_b
+            out_extra[n_saved, N_REF + 2] = app_s
+            out_extra[n_saved, N_REF + 3] = app_b
+            for j in range(nz):
+                out_cs[n_saved, j] = Z[j]
+            n_saved += 1
+        if i == n_steps:
+            break
+        held = hold_every > 0
+        # RK4 stages 2-4, written out: choosing among arrays in a loop costs refcount traffic.
+        for j in range(N_FIXED):
+            Xs[j] = X[j] + hdt * kx1[j]
+        for j in range(nz):
+            Zs[j] = Z[j] + hdt * kz1[j]
+        st = closed_loop_rhs(t + hdt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+                             reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
+                             act, sines, offset, breaks, coefs, npieces, ref, meas, kx2, kz2)[0]
+        if st != STATUS_OK:
+            return st, t + hdt, n_saved
+        for j in range(N_FIXED):
+            Xs[j] = X[j] + hdt * kx2[j]
+        for j in range(nz):
+            Zs[j] = Z[j] + hdt * kz2[j]
+        st = closed_loop_rhs(t + hdt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+                             reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
+                             act, sines, offset, breaks, coefs, npieces, ref, meas, kx3, kz3)[0]
+        if st != STATUS_OK:
+            return st, t + hdt, n_saved
+        for j in range(N_FIXED):
+            Xs[j] = X[j] + dt * kx3[j]
+        for j in range(nz):
+            Zs[j] = Z[j] + dt * kz3[j]
+        st = closed_loop_rhs(t + dt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+                             reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
+                             act, sines, offset, breaks, coefs, npieces, ref, meas, kx4, kz4)[0]
+        if st != STATUS_OK:
+            return st, t + dt, n_saved
+        for j in range(N_FIXED):
+            X[j] += dt / 6.0 * (kx1[j] + 2.0 * kx2[j] + 2.0 * kx3[j] + kx4[j])
+        for j in range(nz):
+            Z[j] += dt / 6.0 * (kz1[j] + 2.0 * kz2[j] + 2.0 * kz3[j] + kz4[j])
+        post_step(cp, Z)
+    return STATUS_OK, n_steps * dt, n_saved
+
+
+@njit(parallel=True, **JIT_OPTIONS)
+def run_batch(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag_xi, drag_w, dist, act,
+              sines, offset, breaks, coefs, npieces, x0, dt, n_steps, hold_every, save_every,
+              noise_std, seed, run_id, limits, t_tail, out_t, out_x, out_extra, out_cs, metrics,
+              status, t_fail, n_saved):
+    """``run_one`` for every run r of stacked inputs (leading axis r), in parallel."""
+    for r in prange(cp.shape[0]):
+        st, tf, ns = run_one(command, state_rate, post_step, reference, cp[r], cs0[r], coeff[r], var[r],
+                             drag_xi[r], drag_w[r], dist[r], act[r], sines[r], offset[r],
+                             breaks[r], coefs[r], npieces[r], x0[r], dt, n_steps, hold_every,
+                             save_every, noise_std[r], seed, run_id[r], limits[r], t_tail,
+                             out_t[r], out_x[r], out_extra[r], out_cs[r], metrics[r])
+        status[r] = st
+        t_fail[r] = tf
+        n_saved[r] = ns

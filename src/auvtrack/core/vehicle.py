@@ -1,0 +1,134 @@
+"""Sway/yaw AUV plant on plain floats and arrays (seed §3.1, Eqs. 19-25).
+
+Coefficients travel as one float64 vector indexed by the constants below.
+All quantities are the seed's normalized ones: lengths in vehicle lengths L,
+speeds in forward speed U, time in T = L/U, heading in rad. The rudder angle
+enters the equations in degrees (the seed's convention, see README "Units").
+"""
+import numpy as np
+from . import jit
+
+# Index of each coefficient in a coefficient vector (order is part of the API).
+M_, IZ, XG, YVDOT, YRDOT, NVDOT, NRDOT, YV, YR, NV, NR, YDS, YDB, NDS, NDB, U = range(16)
+N_COEFF = 16
+COEFF_NAMES = (
+    "m", "I_z", "x_G", "Y_vdot", "Y_rdot", "N_vdot", "N_rdot",
+    "Y_v", "Y_r", "N_v", "N_r", "Y_delta_s", "Y_delta_b", "N_delta_s", "N_delta_b", "u",
+)
+
+# Plant state vector layout.
+X_POS, Y_POS, PSI, V, R = range(5)
+N_PLANT = 5
+
+
+@jit(inline="always")
+def mass_matrix(c):
+    """Left-hand side of Eqs. (19)-(20): [[m - Y_vdot, m x_G - Y_rdot], [m x_G - N_vdot, I_z - N_rdot]].
+
+    Eq. (20) is printed with ``v`` for the acceleration ``v̇``; the dot was lost.
+    """
+    return (c[M_] - c[YVDOT], c[M_] * c[XG] - c[YRDOT],
+            c[M_] * c[XG] - c[NVDOT], c[IZ] - c[NRDOT])
+
+
+@jit(inline="always")
+def model_matrices(c):
+    """a_ij, b_ij of Eqs. (21)-(22), obtained by solving Eqs. (19)-(20) for v̇, ṙ.
+
+    a = M⁻¹ [[Y_v, Y_r - m], [N_v, N_r - m x_G]],  b = M⁻¹ [[Y_δs, Y_δb], [N_δs, N_δb]].
+    Returns (a11, a12, a21, a22, b11, b12, b21, b22).
+    """
+    m11, m12, m21, m22 = mass_matrix(c)
+    det = m11 * m22 - m12 * m21
+    i11, i12, i21, i22 = m22 / det, -m12 / det, -m21 / det, m11 / det
+    f11, f12 = c[YV], c[YR] - c[M_]
+    f21, f22 = c[NV], c[NR] - c[M_] * c[XG]
+    g11, g12, g21, g22 = c[YDS], c[YDB], c[NDS], c[NDB]
+    return (i11 * f11 + i12 * f21, i11 * f12 + i12 * f22,
+            i21 * f11 + i22 * f21, i21 * f12 + i22 * f22,
+            i11 * g11 + i12 * g21, i11 * g12 + i12 * g22,
+            i21 * g11 + i22 * g21, i21 * g12 + i22 * g22)
+
+
+# Layout of the plant matrices of Eqs. (21)-(22): a_ij, b_ij and M⁻¹ (for drag and loads).
+PM_A11, PM_A12, PM_A21, PM_A22, PM_B11, PM_B12, PM_B21, PM_B22 = range(8)
+PM_MI11, PM_MI12, PM_MI21, PM_MI22 = range(8, 12)
+N_PM = 12
+
+
+@jit(inline="always")
+def plant_matrices(c, out):
+    """Fill ``out`` with a_ij, b_ij of Eqs. (21)-(22) and M⁻¹, from coefficients ``c``."""
+    m11, m12, m21, m22 = mass_matrix(c)
+    det = m11 * m22 - m12 * m21
+    out[PM_MI11], out[PM_MI12], out[PM_MI21], out[PM_MI22] = m22 / det, -m12 / det, -m21 / det, m11 / det
+    a = model_matrices(c)
+    for k in range(8):
+        out[k] = a[k]
+
+
+@jit(inline="always")
+def crossflow_drag(v, r, drag_xi, drag_w):
+    """d1, d2 of Eqs. (19)-(20) by quadrature along the hull.
+
+    d1 = ρ/2 ∫ C_Dy h(ξ) (v+ξr)³/|v+ξr| dξ,  d2 = the same integrand times ξ.
+    ``drag_w`` holds (ρ/2) C_Dy h(ξ_q) times the quadrature weight at node ξ_q;
+    empty arrays give the seed's model (drag neglected, §3.1).
+    """
+    d1 = 0.0
+    d2 = 0.0
+    for q in range(drag_xi.shape[0]):
+        w = v + drag_xi[q] * r
+        f = drag_w[q] * w * abs(w)
+        d1 += f
+        d2 += f * drag_xi[q]
+    return d1, d2
+
+
+@jit(inline="always")
+def vary_coefficients(t, nominal, var, out):
+    """p(t) = p (1 + a sin(ωt + φ)) for each coefficient (seed §4); returns du/dt.
+
+    ``var`` rows are the relative amplitudes a, the frequencies ω (1/T), the phases φ (rad).
+    """
+    du = 0.0
+    for k in range(N_COEFF):
+        a = var[0, k]
+        if a != 0.0:
+            arg = var[1, k] * t + var[2, k]
+            out[k] = nominal[k] * (1.0 + a * np.sin(arg))
+            if k == U:
+                du = nominal[k] * a * var[1, k] * np.cos(arg)
+        else:
+            out[k] = nominal[k]
+    return du
+
+
+@jit(inline="always")
+def plant_rhs(pm, u, du, s, cp, sp, stern_deg, bow_deg, sway_force, yaw_moment, drag_xi, drag_w,
+              ds):
+    """Eqs. (21)-(25): writes ẋ, ẏ, ψ̇, v̇, ṙ of plant state ``s`` into ``ds``.
+
+    ``pm`` are the plant matrices (:func:`plant_matrices`) of the possibly time-varying
+    coefficients, ``u`` the forward speed and ``du`` = du/dt, ``cp``, ``sp`` = cos ψ, sin ψ of
+    the true heading, the rudders in degrees, ``sway_force``/``yaw_moment`` external
+    normalized loads on the right-hand sides of Eqs. (19)-(20); the cross-flow drag d1, d2
+    enters through M⁻¹ (the terms d_v, d_r of Eqs. 21-22).
+    Returns (ÿ, ψ̈), the accelerations the adaptive law may measure (Eq. 28 plus du/dt sin ψ).
+    """
+    v, r = s[V], s[R]
+    d1, d2 = crossflow_drag(v, r, drag_xi, drag_w)
+    f1 = sway_force - d1
+    f2 = yaw_moment - d2
+    uv, ur, u2 = u * v, u * r, u * u
+    vdot = (pm[PM_A11] * uv + pm[PM_A12] * ur + (pm[PM_B11] * stern_deg + pm[PM_B12] * bow_deg) * u2
+            + pm[PM_MI11] * f1 + pm[PM_MI12] * f2)
+    rdot = (pm[PM_A21] * uv + pm[PM_A22] * ur + (pm[PM_B21] * stern_deg + pm[PM_B22] * bow_deg) * u2
+            + pm[PM_MI21] * f1 + pm[PM_MI22] * f2)
+    ds[X_POS] = u * cp - v * sp
+    ds[Y_POS] = u * sp + v * cp
+    ds[PSI] = r
+    ds[V] = vdot
+    ds[R] = rdot
+    ydd = du * sp + ur * cp + vdot * cp - v * r * sp
+    return ydd, rdot
