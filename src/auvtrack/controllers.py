@@ -146,7 +146,8 @@ class AdaptiveComputedTorque(Controller):
         check(bool(np.all((lo <= p0) & (p0 <= hi))),
               "initial_scale puts an initial estimate outside the box set by bound")
         check(self.min_det_hhat() > 0.0,
-              f"bound = {self.bound} lets Ĥ become singular; choose a smaller bound")
+              f"bound = {self.bound} lets Ĥ become singular (det Ĥ changes sign in the box); "
+              "choose a smaller bound")
         for warning in self.spr_violations():
             warnings.warn(warning, SPRWarning, stacklevel=3)
 
@@ -162,10 +163,13 @@ class AdaptiveComputedTorque(Controller):
         return np.minimum(a, b), np.maximum(a, b)
 
     def min_det_hhat(self) -> float:
-        """min of det Ĥ = p̂1 p̂8 - p̂4 p̂5 over the box (bilinear: attained at a corner)."""
+        """min over the box of det Ĥ = p̂1 p̂8 - p̂4 p̂5, signed so that the nominal is positive
+        (bilinear in the estimates, so the extremes are at the box's corners)."""
         lo, hi = self.estimate_box()
+        p = self.nominal_p()
+        sign = np.sign(p[0] * p[7] - p[3] * p[4])
         corners = itertools.product(*[(lo[i], hi[i]) for i in (0, 3, 4, 7)])
-        return min(p1 * p8 - p4 * p5 for p1, p4, p5, p8 in corners)
+        return min(sign * (p1 * p8 - p4 * p5) for p1, p4, p5, p8 in corners)
 
     def spr_margins(self) -> tuple[float, float]:
         """K_v,j - φ_j: (s + φ)/(s² + K_v s + K_p) is SPR iff 0 < φ < K_v (K_p > 0).

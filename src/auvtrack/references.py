@@ -73,7 +73,7 @@ class SumOfSines(Reference):
     y_offset: float = 0.0
     psi_offset_deg: float = 0.0
 
-    kernel = core.sines_reference
+    kernel = staticmethod(core.sines_reference)
 
     def __post_init__(self):
         check(len(self.y) <= MAX_SINES and len(self.psi) <= MAX_SINES,
@@ -108,7 +108,7 @@ class Waypoints(Reference):
     y: tuple[float, ...] = (0.0, 0.0)
     psi_deg: tuple[float, ...] = (0.0, 0.0)
 
-    kernel = core.spline_reference
+    kernel = staticmethod(core.spline_reference)
 
     def __post_init__(self):
         n = len(self.t)

@@ -40,6 +40,10 @@ class Initial:
     v: float = 0.0
     r_deg_per_T: float = 0.0
 
+    def __post_init__(self):
+        check(abs(math.cos(math.radians(self.psi_deg))) >= core.COS_PSI_MIN,
+              f"psi_deg = {self.psi_deg:g} is at the laws' cos(psi) = 0 singularity")
+
     def as_array(self) -> np.ndarray:
         return np.array([self.x, self.y, math.radians(self.psi_deg), self.v,
                          math.radians(self.r_deg_per_T)])

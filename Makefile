@@ -1,0 +1,30 @@
+# make demo  — set up .venv and reproduce the seed chapter into ./reproduction
+# make test  — set up .venv and run the test suite (what CI runs)
+# make bench — the speed benchmarks (figures go into the README)
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+
+.PHONY: demo test test-all bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -e '.[test,bench]'
+	touch $@
+
+demo: $(VENV)/.installed
+	$(VENV)/bin/auvtrack reproduce --out reproduction
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q
+
+test-all: $(VENV)/.installed
+	$(PY) -m pytest -q -m ''
+
+bench: $(VENV)/.installed
+	$(PY) bench/bench_core.py
+	$(PY) bench/bench_reproduce.py
+	$(PY) bench/bench_campaign.py
+
+clean:
+	rm -rf $(VENV) reproduction build src/*.egg-info
