@@ -1,17 +1,22 @@
 """Closed-loop right-hand side and fixed-step RK4 kernels (single run and batch).
 
 The kernel is specialised on a controller's three ``@njit`` functions (see
-``core.controllers``). The state is two arrays integrated together: X = [x, y, ψ, v, r,
-δs_actuator, δb_actuator] and Z, the controller's state (no slicing in the hot path: each
-array view would cost the refcount traffic that made a first version 8× slower).
+``core.controllers``) and a reference function. The state is two arrays integrated together:
+X = [x, y, ψ, v, r, δs_actuator, δb_actuator] and Z, the controller's state.
+``run_one`` allocates the work arrays and hands them to ``_integrate``, the loop, compiled
+without numba's reference counting (NRT): it only borrows arrays its caller owns. With NRT
+every array variable of the inlined helpers is increfed and decrefed, and where its last use
+is inside a branch (untaken or not: parameter variation, rate limit, held command) the
+decref becomes an opaque call on a phi of (null, array) that numba's refcount pruning cannot
+pair; those calls, and the reloads and spills around them, made the loop 4-5× slower.
 Fourth order when the law is evaluated in every stage; with ``hold_every = h > 0`` the
 rudder command is computed every h steps and held (digital control), while controller
 states are still integrated with the plant.
 """
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
-from . import JIT_OPTIONS, jit
+from . import jit
 
 from .controllers import MCOS, MSIN, N_MEAS, N_SENSED
 from .reference import N_REF
@@ -20,6 +25,9 @@ from .vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, Y_POS, plant_matrices, 
 
 N_ACT = 2
 N_FIXED = N_PLANT + N_ACT  # plant + actuator states before the controller state
+# Rows of the integrator's work arrays: state, stage input, the four RK4 slopes.
+W_STATE, W_STAGE, W_K1, W_K2, W_K3, W_K4 = range(6)
+N_WORK = 6
 
 # Disturbance channels (column 0 of a disturbance row).
 DIST_STERN, DIST_BOW, DIST_SWAY, DIST_YAW = 0.0, 1.0, 2.0, 3.0
@@ -64,11 +72,14 @@ def gaussian(seed, run, sample, channel):
 
 
 @jit(inline="always")
-def closed_loop_rhs(t, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff,
-                    varied, var, cbuf, pm,
+def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp,
+                    coeff, varied, var, cbuf, pm,
                     drag_xi, drag_w, dist, act, sines, offset, breaks, coefs, npieces,
                     ref, meas, dX, dZ):
     """dX/dt, dZ/dt of the closed loop at (t, X, Z). Fills ``ref`` and ``meas``.
+
+    ``same_t``: t is that of the previous call (RK4 stages 2 and 3), whose reference is
+    still in ``ref`` (the reference depends on t only, the laws only read it).
 
     Returns (status, stern command, bow command, stern applied, bow applied), rudders in deg.
     """
@@ -78,7 +89,8 @@ def closed_loop_rhs(t, X, Z, held, hold_cmd, noise, command, state_rate, referen
         du = vary_coefficients(t, coeff, var, cbuf)
         plant_matrices(cbuf, pm)
         u = cbuf[U]
-    reference(t, sines, offset, breaks, coefs, npieces, ref)
+    if not same_t:
+        reference(t, sines, offset, breaks, coefs, npieces, ref)
     for i in range(N_PLANT):
         meas[i] = X[i] + noise[i]
     psi = X[PSI]
@@ -167,22 +179,31 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
     Saves every ``save_every`` steps (0: nothing) into the ``out_*`` arrays, accumulates
     ``metrics``, and stops at the first failure. Returns (status, t_fail, n_saved).
     """
-    nz = cs0.shape[0]
-    X = np.zeros(N_FIXED)
-    X[:N_PLANT] = x0
-    Z = cs0.copy()
-    Xs = np.empty(N_FIXED)
-    Zs = np.empty(nz)
-    kx1, kx2, kx3, kx4 = (np.empty(N_FIXED), np.empty(N_FIXED), np.empty(N_FIXED),
-                          np.empty(N_FIXED))
-    kz1, kz2, kz3, kz4 = np.empty(nz), np.empty(nz), np.empty(nz), np.empty(nz)
-    cbuf = coeff.copy()
+    wx = np.zeros((N_WORK, N_FIXED))
+    wx[W_STATE, :N_PLANT] = x0
+    wz = np.empty((N_WORK, cs0.shape[0]))
+    wz[W_STATE] = cs0
     pm = np.empty(N_PM)
     plant_matrices(coeff, pm)
-    ref = np.empty(N_REF)
-    meas = np.empty(N_MEAS)
-    noise = np.zeros(N_MEAS)
-    hold_cmd = np.zeros(2)
+    bufs = (coeff.copy(), pm, np.empty(N_REF), np.empty(N_MEAS), np.zeros(N_MEAS), np.zeros(2))
+    init_metrics(metrics)
+    return _integrate(wx, wz, bufs, command, state_rate, post_step, reference, cp, coeff, var,
+                      drag_xi, drag_w, dist, act, (sines, offset, breaks, coefs, npieces), dt,
+                      n_steps, hold_every, save_every, noise_std, seed, run_id, limits, t_tail,
+                      out_t, out_x, out_extra, out_cs, metrics)
+
+
+@jit(_nrt=False)  # no reference counting: see the module docstring
+def _integrate(wx, wz, bufs, command, state_rate, post_step, reference, cp, coeff, var, drag_xi,
+               drag_w, dist, act, ref_data, dt, n_steps, hold_every, save_every, noise_std, seed,
+               run_id, limits, t_tail, out_t, out_x, out_extra, out_cs, metrics):
+    """The RK4 loop of :func:`run_one`: ``wx``, ``wz`` rows W_* of the plant and controller
+    states, ``bufs`` = (coefficients, plant matrices, ref, meas, noise, held command)."""
+    X, Xs, kx1, kx2, kx3, kx4 = wx[W_STATE], wx[W_STAGE], wx[W_K1], wx[W_K2], wx[W_K3], wx[W_K4]
+    Z, Zs, kz1, kz2, kz3, kz4 = wz[W_STATE], wz[W_STAGE], wz[W_K1], wz[W_K2], wz[W_K3], wz[W_K4]
+    cbuf, pm, ref, meas, noise, hold_cmd = bufs
+    sines, offset, breaks, coefs, npieces = ref_data
+    nz = Z.shape[0]
     use_noise = False
     for i in range(N_SENSED):
         if noise_std[i] != 0.0:
@@ -192,7 +213,6 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
         if var[0, k] != 0.0:
             varied = True
     lim = act[ACT_LIMIT]
-    init_metrics(metrics)
     n_saved = 0
     hdt = 0.5 * dt
     for i in range(n_steps + 1):
@@ -203,8 +223,9 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
                 noise[ch] = noise_std[ch] * gaussian(seed, run_id, i, ch)
         held = hold_every > 0 and not sample
         st, cmd_s, cmd_b, app_s, app_b = closed_loop_rhs(
-            t, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff, varied, var, cbuf, pm, drag_xi,
-            drag_w, dist, act, sines, offset, breaks, coefs, npieces, ref, meas, kx1, kz1)
+            t, False, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff,
+            varied, var, cbuf, pm, drag_xi, drag_w, dist, act, sines, offset, breaks, coefs,
+            npieces, ref, meas, kx1, kz1)
         if st != STATUS_OK:
             return st, t, n_saved
         hold_cmd[0] = cmd_s
@@ -235,12 +256,12 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
         if i == n_steps:
             break
         held = hold_every > 0
-        # RK4 stages 2-4, written out: choosing among arrays in a loop costs refcount traffic.
+        # RK4 stages 2-4, written out.
         for j in range(N_FIXED):
             Xs[j] = X[j] + hdt * kx1[j]
         for j in range(nz):
             Zs[j] = Z[j] + hdt * kz1[j]
-        st = closed_loop_rhs(t + hdt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+        st = closed_loop_rhs(t + hdt, False, Xs, Zs, held, hold_cmd, noise, command, state_rate,
                              reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
                              act, sines, offset, breaks, coefs, npieces, ref, meas, kx2, kz2)[0]
         if st != STATUS_OK:
@@ -249,7 +270,7 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
             Xs[j] = X[j] + hdt * kx2[j]
         for j in range(nz):
             Zs[j] = Z[j] + hdt * kz2[j]
-        st = closed_loop_rhs(t + hdt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+        st = closed_loop_rhs(t + hdt, True, Xs, Zs, held, hold_cmd, noise, command, state_rate,
                              reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
                              act, sines, offset, breaks, coefs, npieces, ref, meas, kx3, kz3)[0]
         if st != STATUS_OK:
@@ -258,7 +279,7 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
             Xs[j] = X[j] + dt * kx3[j]
         for j in range(nz):
             Zs[j] = Z[j] + dt * kz3[j]
-        st = closed_loop_rhs(t + dt, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+        st = closed_loop_rhs(t + dt, False, Xs, Zs, held, hold_cmd, noise, command, state_rate,
                              reference, cp, coeff, varied, var, cbuf, pm, drag_xi, drag_w, dist,
                              act, sines, offset, breaks, coefs, npieces, ref, meas, kx4, kz4)[0]
         if st != STATUS_OK:
@@ -271,7 +292,7 @@ def run_one(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag
     return STATUS_OK, n_steps * dt, n_saved
 
 
-@njit(parallel=True, **JIT_OPTIONS)
+@jit(parallel=True)
 def run_batch(command, state_rate, post_step, reference, cp, cs0, coeff, var, drag_xi, drag_w, dist, act,
               sines, offset, breaks, coefs, npieces, x0, dt, n_steps, hold_every, save_every,
               noise_std, seed, run_id, limits, t_tail, out_t, out_x, out_extra, out_cs, metrics,
