@@ -58,6 +58,23 @@ def test_crossflow_drag_quadrature_of_the_ellipse():
     assert abs(d2) < 1e-15
     d1, d2 = crossflow_drag(-0.2, 0.0, xi, w)
     assert d1 < 0  # opposes the motion
+    box = CrossflowDrag(enabled=True, profile_xi=(-0.5, 0.5), profile_height=(0.04, 0.04), nodes=64)
+    d1, d2 = crossflow_drag(0.0, 0.3, *box.quadrature())  # ∫ξ|ξ| = 0, ∫ξ²|ξ| = 1/32
+    assert abs(d1) < 1e-15
+    assert d2 == pytest.approx(0.6 * 0.04 * 0.09 / 32, rel=1e-6)  # |ξ|³ kinks at 0: GL converges as n⁻⁴
+
+
+def test_drag_plant_slows_a_free_turn():
+    """The truth plant with cross-flow drag turns more slowly under the same fixed rudder."""
+    fixed = SlidingMode()  # any law: its rudders are pinned by a 1e-9° limit
+    rates = []
+    for enabled in (False, True):
+        sc = scenario(fixed, SumOfSines(), t_final=1.0, save_every=100, initial=Initial(psi_deg=0.0),
+                      rudders=Rudders(limit_deg=1e-9),
+                      disturbances=(StepDisturbance(channel="bow", fraction=0.1, t_start=0.0, t_end=31.0),),
+                      vehicle=Vehicle(drag=CrossflowDrag(enabled=enabled)))
+        rates.append(simulate(sc).column("r_deg_per_T")[-1])
+    assert abs(rates[1]) < abs(rates[0])
 
 
 # --- computed torque --------------------------------------------------------------
@@ -311,3 +328,25 @@ def test_noise_is_gaussian_and_reproducible():
     assert abs(z.mean()) < 4 / math.sqrt(z.size)
     assert abs(z.std() - 1) < 0.02
     assert ks.gaussian(7, 3, 11, 2) == ks.gaussian(7, 3, 11, 2) != ks.gaussian(8, 3, 11, 2)
+
+
+def test_filtered_accelerations_converge_to_ideal_measurement():
+    """The adaptive law fed by the state-variable filter approaches the ideal-acceleration run
+    as the filter bandwidth grows (the filter lag is ~2ζ/ω_f)."""
+    base = AdaptiveComputedTorque(lam=(3.0, 3.0), phi=(1.0, 1.0), gamma=(50.0,), design=WRONG)
+    ideal = simulate(scenario(base, SLOW_REF, t_final=20.0, save_every=100)).controller_states[:, :8]
+    gaps = []
+    for wf in (50.0, 200.0, 800.0):
+        ctl = dataclasses.replace(base, acceleration="filtered", filter_bandwidth=wf)
+        est = simulate(scenario(ctl, SLOW_REF, t_final=20.0, save_every=100)).controller_states[:, :8]
+        gaps.append(np.max(np.abs(est - ideal) / np.abs(ideal[0])))
+    assert gaps[2] < 0.1 and gaps[2] < gaps[1] / 2 < gaps[0] / 4
+
+
+def test_sensor_noise_is_seeded():
+    from auvtrack.disturbances import SensorNoise
+    noise = SensorNoise(psi_deg=0.5, y=0.01, seed=3)
+    a, b, c = (simulate(scenario(ComputedTorque(), noise=n, t_final=2.0))
+               for n in (noise, noise, dataclasses.replace(noise, seed=4)))
+    assert np.array_equal(a.states, b.states)
+    assert np.max(np.abs(a.states - c.states)) > 1e-3

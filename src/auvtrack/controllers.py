@@ -198,8 +198,11 @@ class AdaptiveComputedTorque(Controller):
         return out
 
     def initial_state(self, y0: float, ydot0: float, psi0: float, r0: float) -> np.ndarray:
-        """p̂(0) and the acceleration filter started at rest on the initial measurement."""
-        return np.concatenate([self.initial_estimates(), [y0, ydot0, psi0, r0]])
+        """p̂(0), and the acceleration filters in the steady state of a signal moving at
+        constant rate (lag 2ζ/ω_f), so that their first acceleration estimate is zero."""
+        lag = 2.0 * self.filter_damping / self.filter_bandwidth
+        return np.concatenate([self.initial_estimates(),
+                               [y0 - lag * ydot0, ydot0, psi0 - lag * r0, r0]])
 
     def lyapunov(self, error_y, error_ydot, error_psi, error_psidot, p_hat,
                  p_true) -> np.ndarray:

@@ -71,8 +71,9 @@ class CrossflowDrag:
     """Cross-flow drag d1, d2 of Eqs. (19)-(20), neglected by the seed (§3.1).
 
     d1 = ∫ C_Dy h(ξ) (v+ξr)|v+ξr| dξ over ξ ∈ [xi_tail, xi_nose] (normalized: ρ/2 is absorbed
-    by the (ρ/2)L²U² force scale), h the hull height profile: an ellipse of maximum height
-    ``max_height`` (in L). Gauss-Legendre quadrature with ``nodes`` points.
+    by the (ρ/2)L²U² force scale), h the hull height profile in L: an ellipse of maximum
+    height ``max_height``, or the piecewise-linear ``profile_height`` at ``profile_xi``.
+    Gauss-Legendre quadrature with ``nodes`` points.
     """
 
     enabled: bool = False
@@ -81,12 +82,26 @@ class CrossflowDrag:
     xi_tail: float = -0.5
     xi_nose: float = 0.5
     nodes: int = 24
+    profile_xi: tuple[float, ...] = ()
+    profile_height: tuple[float, ...] = ()
 
     def __post_init__(self):
         positive("drag_coefficient", self.drag_coefficient)
         positive("max_height", self.max_height)
         check(self.xi_tail < self.xi_nose, "xi_tail must be below xi_nose")
         check(2 <= self.nodes <= 200, "nodes must be between 2 and 200")
+        check(len(self.profile_xi) == len(self.profile_height),
+              "profile_xi and profile_height need the same length")
+        if self.profile_xi:
+            check(len(self.profile_xi) >= 2 and bool(np.all(np.diff(self.profile_xi) > 0)),
+                  "profile_xi must hold at least two increasing stations")
+            check(min(self.profile_height) >= 0, "profile_height must be non-negative")
+
+    def height(self, xi: np.ndarray) -> np.ndarray:
+        if self.profile_xi:
+            return np.interp(xi, self.profile_xi, self.profile_height, left=0.0, right=0.0)
+        x = (2 * xi - self.xi_tail - self.xi_nose) / (self.xi_nose - self.xi_tail)
+        return self.max_height * np.sqrt(np.clip(1.0 - x * x, 0.0, None))
 
     def quadrature(self) -> tuple[np.ndarray, np.ndarray]:
         """(ξ_q, C_Dy h(ξ_q) w_q); empty when disabled."""
@@ -95,8 +110,7 @@ class CrossflowDrag:
         x, w = np.polynomial.legendre.leggauss(self.nodes)
         half = 0.5 * (self.xi_nose - self.xi_tail)
         xi = self.xi_tail + half * (x + 1.0)
-        height = self.max_height * np.sqrt(np.clip(1.0 - x * x, 0.0, None))
-        return xi, self.drag_coefficient * height * w * half
+        return xi, self.drag_coefficient * self.height(xi) * w * half
 
 
 @dataclass(frozen=True)
