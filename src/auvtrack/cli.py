@@ -129,5 +129,7 @@ def main(argv=None) -> int:
         return 130
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # run the registry's module, not this __main__ copy
+    from auvtrack.cli import main as _main
+
+    sys.exit(_main())

@@ -9,8 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import types
-import typing
-from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
+from typing import Literal, Union, get_args, get_origin, get_type_hints
 
 
 class ConfigError(ValueError):
@@ -72,9 +71,7 @@ def _convert(tp, value, where: str):
             raise ConfigError(f"{where}: expected a table, got {value!r}")
         return build(tp, value, where)
     if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        if not math.isfinite(value) and not math.isinf(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
         return float(value)
     if tp is int:
@@ -123,6 +120,3 @@ def check(condition: bool, message: str) -> None:
 def positive(name: str, value: float) -> None:
     check(value > 0 and math.isfinite(value), f"{name} must be a positive number, got {value!r}")
 
-
-def choice_type(*values: str) -> Any:
-    return typing.Literal[values]  # type: ignore[valid-type]

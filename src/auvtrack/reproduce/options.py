@@ -1,0 +1,19 @@
+"""Options of the whole reproduction: one frozen dataclass per part, named like the part."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .comparison import ComparisonOptions
+from .figures import FigureOptions
+from .saturation import SaturationOptions
+from .table1 import Table1Options
+from .table2 import Table2Options
+
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    table1: Table1Options = field(default_factory=Table1Options)
+    table2: Table2Options = field(default_factory=Table2Options)
+    saturation: SaturationOptions = field(default_factory=SaturationOptions)
+    figures: FigureOptions = field(default_factory=FigureOptions)
+    comparison: ComparisonOptions = field(default_factory=ComparisonOptions)

@@ -1,0 +1,46 @@
+"""The model and laws every part shares, and the open points of §3-4 they settle."""
+from __future__ import annotations
+
+from ..vehicle import COEFFICIENT_NAMES, Coefficients
+from . import runs
+from .report import Assumption, Paragraph, Section, Table, fmt
+
+
+def coefficient_table() -> Table:
+    c = Coefficients()
+    return Table(("coefficient", "value"), tuple((n, fmt(getattr(c, n), 6))
+                                                 for n in COEFFICIENT_NAMES),
+                 "Normalized coefficients of §4 as used (truth plant and design model)")
+
+
+def assumptions() -> tuple[Assumption, ...]:
+    ad, c = runs.seed_controller("adaptive"), Coefficients()
+    added = ", ".join(f"{n} = {getattr(c, n):g}" for n in ("Y_vdot", "Y_rdot", "N_vdot", "N_rdot"))
+    return (
+        Assumption("§4 coefficients printed twice (Y_v, Y_r, N_v, N_r)", "first of each pair is "
+                   f"the added-mass derivative: {added}", "the dots were lost in print; matches "
+                   "the NPS AUV II data (Healey & Lienard 1993)"),
+        Assumption("forward speed u and drag", "u = 1 (normalized), cross-flow drag d1, d2 "
+                   "neglected", "§3.1: 'during regular cruising … can be neglected'"),
+        Assumption("unit of δ in Eqs. (21)-(22)", "degrees", "Table 2 lands within 1 % only so; "
+                   "in radians no trajectory avoids saturation (Table 2 and §4.4 sections)"),
+        Assumption("computed torque servo (Eq. 4, printed without dots)", "μ = ÿ_d − 2λ dỹ/dt − "
+                   "λ² ỹ, ν likewise (Eqs. 5-6)", "§3.2's own μ, ν"),
+        Assumption("adaptive law", f"law = {ad.law!r}, accelerations = {ad.acceleration!r}, "
+                   f"estimates kept within ±{100 * ad.bound:g} % of the design values; p7 with "
+                   "b21 a12", "Eq. (10) with the cos ψ factor of Eq. (37); the printed p7 has a "
+                   "typo. The seed's φ = 100 > 2λ violates the SPR condition of §2.2"),
+        Assumption("sliding law", "U = B⁻¹(N̈_r − AX − K sat(S/Φ)) with N̈_r = N̈_d − λ dÑ/dt",
+                   "§3.4 as printed lost the tildes; the A matrix's a12/a21 typo corrected"),
+        Assumption("parameter variation", "hydrodynamic derivatives only, the design model "
+                   "keeps the constant values", "§4: 'the control law is not aware of the "
+                   "parameter changes'"),
+    )
+
+
+def section() -> Section:
+    return Section("model", "Model and laws shared by all parts", (
+        Paragraph("The truth plant is Eqs. (19)-(25) with the coefficients below; every "
+                  "controller is designed on the same coefficients (exact model), and only "
+                  "the parameter-variation runs make the plant differ from it."),
+        coefficient_table()), assumptions())

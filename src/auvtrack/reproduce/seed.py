@@ -1,0 +1,61 @@
+"""The seed chapter's published numbers (Tables 1 and 2) and its §4 setups."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..references import SumOfSines
+
+RUDDER_LIMIT_DEG = 30.0  # §4.4: "a conventional value for the saturation of rudders"
+
+
+@dataclass(frozen=True)
+class SeedTable1Row:
+    """One row of the seed's Table 1: verdict and δb range (deg) at 10 % and 20 %."""
+
+    lam: float
+    stable_10: bool
+    range_10_deg: tuple[float, float] | None
+    stable_20: bool
+    range_20_deg: tuple[float, float] | None = None
+
+    def stable(self, fraction: float) -> bool:
+        return self.stable_10 if round(fraction, 6) == 0.1 else self.stable_20
+
+    def range_deg(self, fraction: float) -> tuple[float, float] | None:
+        return self.range_10_deg if round(fraction, 6) == 0.1 else self.range_20_deg
+
+
+# Table 1 (§4.1); its first two rows are printed without λ: they are λ = 1, 2.
+SEED_TABLE1 = (
+    SeedTable1Row(1, False, None, False),
+    SeedTable1Row(2, False, None, False),
+    SeedTable1Row(3, False, None, False),
+    SeedTable1Row(4, True, (-60.0, 140.0), False),
+    SeedTable1Row(5, True, (-50.0, 60.0), False),
+    SeedTable1Row(6, True, (-60.0, 80.0), False),
+)
+
+# Table 2 (§4.4), as printed (the digits matter for the bracket inference).
+SEED_TABLE2_TEXT = {1.0: "1.267578", 2.0: "1.181562", 3.0: "0.84472656"}
+SEED_TABLE2 = {lam: float(text) for lam, text in SEED_TABLE2_TEXT.items()}
+
+
+def seed_table1_row(lam: float) -> SeedTable1Row | None:
+    return next((r for r in SEED_TABLE1 if r.lam == lam), None)
+
+
+def table1_reference() -> SumOfSines:
+    """§4.1: [y_d, ψ_d] = [2 sin t, cos 2t] (ψ_d in rad)."""
+    return SumOfSines.seed(2.0, 1.0, 2.0, "cos")
+
+
+# The three seed references of §4.1-4.3, by the controller that used them.
+SEED_REFERENCES = {
+    "computed_torque": ("[2 sin t, cos 2t]", (2.0, 1.0, 2.0, "cos")),
+    "adaptive": ("[2 sin 0.3t, cos 0.2t]", (2.0, 0.3, 0.2, "cos")),
+    "sliding": ("[2 sin t, sin t]", (2.0, 1.0, 1.0, "sin")),
+}
+
+
+def seed_reference(kind: str) -> SumOfSines:
+    return SumOfSines.seed(*SEED_REFERENCES[kind][1])
