@@ -39,10 +39,10 @@ def scenario(dt):
 
 def final_state_auvtrack(sc):
     from auvtrack.core import sim
-    from auvtrack.simulate import _outputs
+    from auvtrack.simulate import allocate_outputs
     s = sc.settings
     k = sc.kernel_inputs()
-    out_t, out_x, out_e, out_cs, acc = _outputs(1, dataclasses.replace(s, save_every=s.n_steps),
+    out_t, out_x, out_e, out_cs, acc = allocate_outputs(1, dataclasses.replace(s, save_every=s.n_steps),
                                                  k.cs0.size)
     args = (*sc.kernels(), k.cp, k.cs0, k.coeff, k.var, k.drag_xi, k.drag_w, k.dist, k.act,
             k.sines, k.offset, k.breaks, k.coefs, k.npieces, k.x0, s.dt, s.n_steps, 0, s.n_steps,

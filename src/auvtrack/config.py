@@ -36,7 +36,7 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def _convert(tp, value, where: str):
+def convert(tp, value, where: str):
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
@@ -45,7 +45,7 @@ def _convert(tp, value, where: str):
         errors = []
         for a in args:
             try:
-                return _convert(a, value, where)
+                return convert(a, value, where)
             except ConfigError as e:
                 errors.append(e)
         raise errors[-1]
@@ -60,12 +60,12 @@ def _convert(tp, value, where: str):
                 value = [value]
             if not isinstance(value, (list, tuple)):
                 raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+            return tuple(convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
         if not isinstance(value, (list, tuple)):
             value = [value] * len(args)  # a scalar stands for every entry (λ1 = λ2)
         if len(value) != len(args):
             raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
-        return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a table, got {value!r}")
@@ -100,7 +100,7 @@ def build(cls, data: dict, where: str):
     kwargs = {}
     for key, f in fields.items():
         if key in data:
-            kwargs[f.name] = _convert(hints[f.name], data[key], f"{where}.{key}" if where else key)
+            kwargs[f.name] = convert(hints[f.name], data[key], f"{where}.{key}" if where else key)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{where}: missing key {key!r}")
     try:

@@ -1,4 +1,4 @@
-"""One entry point: ``simulate(scenario)``; and ``simulate_batch(scenarios)`` for many at once.
+"""One entry point: ``simulate(scenario)`` (``auvtrack.campaign.simulate_batch`` runs many).
 
 A :class:`Scenario` gathers the orthogonal pieces: what is simulated (vehicle, controller,
 reference, disturbances, variations, noise, rudders, initial state) and how (``Settings``:
@@ -235,14 +235,14 @@ class Result:
         return cols
 
 
-def _outputs(n_runs: int, settings: Settings, n_cs: int):
+def allocate_outputs(n_runs: int, settings: Settings, n_cs: int):
     ns = settings.n_saved
     return (np.zeros((n_runs, ns)), np.zeros((n_runs, ns, core.N_FIXED)),
             np.zeros((n_runs, ns, core.N_SAVED_EXTRA)), np.zeros((n_runs, ns, n_cs)),
             np.zeros((n_runs, core.N_METRICS)))
 
 
-def _result(sc: Scenario, out_t, out_x, out_extra, out_cs, acc, status, t_fail, n_saved):
+def result_from(sc: Scenario, out_t, out_x, out_extra, out_cs, acc, status, t_fail, n_saved):
     k = int(n_saved)
     extra = out_extra[:k]
     return Result(
@@ -252,15 +252,16 @@ def _result(sc: Scenario, out_t, out_x, out_extra, out_cs, acc, status, t_fail, 
         metrics=metrics_from(acc, int(status), float(t_fail), sc.settings))
 
 
-def simulate(scenario: Scenario) -> Result:
-    """Run one scenario with the compiled RK4 kernel."""
+def simulate(scenario: Scenario, run_id: int = 0) -> Result:
+    """Run one scenario with the compiled RK4 kernel; ``run_id`` selects the sensor-noise
+    stream (run i of a campaign draws the noise of run_id = i)."""
     s = scenario.settings
-    k = scenario.kernel_inputs()
-    out_t, out_x, out_extra, out_cs, acc = _outputs(1, s, k.cs0.size)
+    k = scenario.kernel_inputs(run_id)
+    out_t, out_x, out_extra, out_cs, acc = allocate_outputs(1, s, k.cs0.size)
     status, t_fail, n_saved = core.run_one(
         *scenario.kernels(), k.cp, k.cs0, k.coeff, k.var, k.drag_xi, k.drag_w, k.dist, k.act,
         k.sines, k.offset, k.breaks, k.coefs, k.npieces, k.x0, s.dt, s.n_steps, s.hold_every,
         s.save_every, k.noise_std, scenario.noise.seed, k.run_id, k.limits,
         s.t_final * (1.0 - s.tail_fraction), out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0])
-    return _result(scenario, out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0], status,
+    return result_from(scenario, out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0], status,
                    t_fail, n_saved)

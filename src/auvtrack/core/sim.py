@@ -219,8 +219,9 @@ def _integrate(wx, wz, bufs, command, state_rate, post_step, reference, cp, coef
         t = i * dt
         sample = hold_every == 0 or i % hold_every == 0
         if use_noise and sample:
-            for ch in range(N_SENSED):
-                noise[ch] = noise_std[ch] * gaussian(seed, run_id, i, ch)
+            for ch in range(N_SENSED):  # quiet channels draw nothing (draws are per channel)
+                if noise_std[ch] != 0.0:
+                    noise[ch] = noise_std[ch] * gaussian(seed, run_id, i, ch)
         held = hold_every > 0 and not sample
         st, cmd_s, cmd_b, app_s, app_b = closed_loop_rhs(
             t, False, X, Z, held, hold_cmd, noise, command, state_rate, reference, cp, coeff,

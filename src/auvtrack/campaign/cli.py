@@ -1,0 +1,172 @@
+"""``auvtrack montecarlo`` and ``auvtrack sweep``."""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from .. import cli, io
+from ..config import ConfigError
+
+EXIT_INTERRUPTED = 130
+
+
+def _whole(low: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected a number >= {low}, got {text!r}")
+        return v
+    return parse
+
+
+_count, _seed = _whole(1), _whole(0)
+
+
+def add_montecarlo(p):
+    p.add_argument("spec", help="campaign spec (TOML), or a shipped spec's name")
+    p.add_argument("--runs", type=_count, help="number of runs (default: the spec's)")
+    p.add_argument("--seed", type=_seed, help="seed (default: the spec's)")
+    p.add_argument("--workers", type=_count,
+                   help="threads here (default: all cores); with --scheduler local, processes")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the chunks on a Dask cluster (tcp://HOST:PORT), or 'local' for a "
+                        "LocalCluster on this machine")
+    p.add_argument("--task-threads", type=_count, default=1,
+                   help="threads per Dask task (default 1)")
+    p.add_argument("--chunk-runs", type=_count, help="runs per results chunk")
+    p.add_argument("--out", type=Path, help="results directory (default: NAME-results)")
+    p.add_argument("--replay", type=_seed, metavar="RUN",
+                   help="simulate run RUN again with its time series, into OUT/replay-RUN")
+    p.add_argument("--progress", action=_Tristate, default=None,
+                   help="force the progress bar on (--progress) or off (--no-progress)")
+
+
+class _Tristate(argparse.Action):
+    def __init__(self, option_strings, dest, **kw):
+        opts = list(option_strings) + ["--no-" + s[2:] for s in option_strings]
+        super().__init__(opts, dest, nargs=0, **kw)
+
+    def __call__(self, parser, ns, values, option_string=None):
+        setattr(ns, self.dest, not option_string.startswith("--no-"))
+
+
+def _resume_hint(args, out: Path) -> str:
+    parts = ["auvtrack", "montecarlo", args.spec, "--out", str(out)]
+    for flag in ("runs", "seed", "chunk_runs"):
+        if getattr(args, flag) is not None:
+            parts += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _print_aggregate(a: dict, out: Path, result) -> None:
+    lo, hi = a["failure_rate_ci95"]
+    print(f"{a['campaign']}: {a['runs']} runs, {a['failures']} failed: failure rate "
+          f"{100 * a['failure_rate']:.3g} % (95 % CI {100 * lo:.3g} .. {100 * hi:.3g} %)")
+    perf = a["performance_over_non_failed_runs"]
+    for name in ("rms_error_y_L", "rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
+        q = perf[name]
+        if q["n"]:
+            print(f"  {name}: median {q['q50']:.4g}, 5-95 % {q['q05']:.4g} .. {q['q95']:.4g}, "
+                  f"CVaR95 {q['cvar95']:.4g}")
+    for d in a["failure_drivers"][:3]:
+        print(f"  failure driver {d['input']}: strength {d['strength']:.3g}" if d["strength"]
+              is not None else f"  failure driver {d['input']}: undetermined")
+    print(f"  computed {result.computed_chunks} chunks, reused {result.reused_chunks}; "
+          f"wrote {out}/results.nc, summary.csv, aggregate.json, figure.png")
+
+
+def cmd_montecarlo(args) -> int:
+    from ..plotting import run_figure
+    from .run import replay, run_campaign
+    from .spec import load_spec
+
+    spec = load_spec(args.spec, runs=args.runs, seed=args.seed, chunk_runs=args.chunk_runs)
+    out = args.out or Path(f"{spec.name}-results")
+    if args.replay is not None:
+        result = replay(spec, args.replay)
+        folder = out / f"replay-{args.replay}"
+        io.atomic_write_text(folder / "timeseries.csv", io.csv_text(result.table()))
+        io.atomic_write_text(folder / "metrics.json",
+                             io.to_json({"campaign": spec.name, "run": args.replay,
+                                         **result.metrics}))
+        io.atomic_write_bytes(folder / "figure.png",
+                              run_figure(result, f"{spec.name} run {args.replay}"))
+        print(f"{spec.name} run {args.replay}: {result.verdict} ({result.metrics['reason']}); "
+              f"wrote {folder}/timeseries.csv, metrics.json, figure.png")
+        return 0
+    try:
+        result = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler,
+                              task_threads=args.task_threads, progress=args.progress)
+    except ValueError as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise cli.UsageError(str(e)) from None
+    except KeyboardInterrupt:
+        print(f"auvtrack: interrupted; finished chunks are kept in {out}/chunks. "
+              f"Resume with: {_resume_hint(args, out)}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    _print_aggregate(result.aggregate, out, result)
+    return 0
+
+
+def add_sweep(p):
+    p.add_argument("--scenario", required=True, help="built-in name or FILE.toml")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (repeatable)")
+    p.add_argument("--x", required=True, metavar="KEY=START:STOP:N",
+                   help="first axis, e.g. controller.lambda=1:10:19 (or KEY=V1,V2,...)")
+    p.add_argument("--y", metavar="KEY=START:STOP:N", help="second axis (optional)")
+    p.add_argument("--metric", default="tail_rms_error_y_L",
+                   help="metric of the heatmap (default tail_rms_error_y_L)")
+    p.add_argument("--workers", type=_count, help="threads (default: all cores)")
+    p.add_argument("--out", type=Path, help="directory (default: sweep-SCENARIO)")
+    p.add_argument("--progress", action=_Tristate, default=None,
+                   help="force the progress bar on (--progress) or off (--no-progress)")
+
+
+def cmd_sweep(args) -> int:
+    from ..scenarios import load_scenario
+    from .figures import sweep_figure
+    from .spec import METRIC_NAMES
+    from .store import write_netcdf
+    from .sweep import parse_axis, sweep, sweep_columns
+
+    if args.metric not in METRIC_NAMES:
+        raise cli.UsageError(f"--metric {args.metric}: unknown "
+                             f"(allowed: {', '.join(METRIC_NAMES)})")
+    base = load_scenario(args.scenario, args.set)
+    axes = [parse_axis(args.x, base, "--x")]
+    if args.y:
+        axes.append(parse_axis(args.y, base, "--y"))
+    out = args.out or Path(f"sweep-{base.name}")
+    if out.exists() and not out.is_dir():
+        raise cli.UsageError(f"--out {out}: exists and is not a directory")
+    try:
+        ds = sweep(base, axes, workers=args.workers, progress=args.progress)
+    except KeyboardInterrupt:
+        print("auvtrack: sweep interrupted; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ValueError as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise cli.UsageError(str(e)) from None
+    ds.attrs["heatmap_metric"] = args.metric
+    write_netcdf(out / "sweep.nc", ds)
+    io.atomic_write_text(out / "sweep.csv", io.csv_text(sweep_columns(ds)))
+    title = f"{base.name}: {args.metric} (grey, x: not stable)"
+    io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, args.metric, title))
+    stable = ds["stable"].values
+    print(f"{base.name}: {int(stable.sum())} of {stable.size} grid points stable; "
+          f"wrote {out}/sweep.nc, sweep.csv, heatmap.png")
+    return 0
+
+
+cli.register("montecarlo", add_montecarlo, cmd_montecarlo,
+             "Monte Carlo campaign: failure rate, quantiles, CVaR, failure drivers")
+cli.register("sweep", add_sweep, cmd_sweep,
+             "stability and performance map over a grid of one or two quantities")

@@ -1,0 +1,126 @@
+"""Stability and performance maps: one scenario over a grid of one or two quantities.
+
+An axis is ``KEY=START:STOP:N`` (N points, ends included) or ``KEY=V1,V2,...``; KEY is a
+scenario path as in ``--set`` (``controller.lambda``, ``disturbances.0.fraction``) or
+``omega`` (every reference frequency). Each grid point is simulated exactly as
+``auvtrack run --scenario ... --set KEY=VALUE`` would (same noise stream).
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ..config import ConfigError
+from ..core import sim as core
+from ..simulate import Scenario
+from . import paths
+from .batch import simulate_batch, thread_count
+from .chunks import _metric_columns
+from .progress import Progress
+from .spec import METRIC_NAMES
+
+MAX_POINTS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A swept quantity: its key, the scenario paths it sets, and its values."""
+
+    key: str
+    targets: tuple[str, ...]
+    values: np.ndarray
+
+
+def _numbers(text: str, where: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",")] if "," in text or ":" not in text \
+            else None
+    except ValueError:
+        raise ConfigError(f"{where}: expected numbers, got {text!r}") from None
+
+
+def parse_axis(text: str, base: Scenario, option: str) -> Axis:
+    """``KEY=START:STOP:N`` or ``KEY=V1,V2,...`` for the base scenario."""
+    where = f"{option} {text}"
+    if "=" not in text:
+        raise ConfigError(f"{where}: expected KEY=START:STOP:N or KEY=V1,V2,...")
+    key, spec = (s.strip() for s in text.split("=", 1))
+    values = _numbers(spec, where)
+    if values is None:
+        parts = spec.split(":")
+        try:
+            start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
+        except (ValueError, IndexError):
+            raise ConfigError(f"{where}: expected START:STOP:N with N a whole number") from None
+        if len(parts) != 3 or not 1 <= n <= 10_000:
+            raise ConfigError(f"{where}: expected START:STOP:N with 1 <= N <= 10000")
+        values = np.linspace(start, stop, n)
+    targets = paths.targets(base, key, option)
+    return Axis(key, targets, np.asarray(values, float))
+
+
+def grid_scenarios(base: Scenario, axes: list[Axis]) -> list[Scenario]:
+    """One scenario per grid point, the last axis varying fastest."""
+    grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # e.g. SPR warnings: one per grid point otherwise
+        for point in zip(*(g.ravel() for g in grids)):
+            changes = {p: float(v) for a, v in zip(axes, point) for p in a.targets}
+            label = ", ".join(f"{a.key}={v:g}" for a, v in zip(axes, point))
+            out.append(paths.apply(base, changes, f"sweep point {label}"))
+    return out
+
+
+def sweep(base: Scenario, axes: list[Axis], workers: int | None = None,
+          progress: bool | None = None, stream=None, block: int = 64) -> xr.Dataset:
+    """Simulate the grid; a Dataset with one dimension per axis (named by its key)."""
+    if not 1 <= len(axes) <= 2:
+        raise ConfigError("a sweep needs one or two axes (--x, --y)")
+    if len(axes) == 2 and axes[0].key == axes[1].key:
+        raise ConfigError(f"--x and --y are the same quantity {axes[0].key!r}")
+    shape = tuple(a.values.size for a in axes)
+    if int(np.prod(shape)) > MAX_POINTS:
+        raise ConfigError(f"the grid has {int(np.prod(shape)):,} points (at most {MAX_POINTS:,})")
+    scenarios = grid_scenarios(base, axes)
+    bar = Progress(len(scenarios), "sweep", unit="runs", stream=stream, live=progress)
+    metrics, status = [], []
+    thread_count(workers)
+    try:
+        for s in range(0, len(scenarios), block):
+            batch = simulate_batch(scenarios[s:s + block], workers=workers)
+            metrics.extend(batch.metrics)
+            status.extend(batch.status)
+            bar.advance(len(batch))
+    except KeyboardInterrupt:
+        bar.close("(interrupted)")
+        raise
+    except BaseException:
+        bar.abandon()
+        raise
+    bar.close()
+    dims = tuple(a.key for a in axes)
+    verdict = np.array([m["verdict"] for m in metrics], dtype=str).reshape(shape)
+    data = {"verdict": (dims, verdict),
+            "stable": (dims, verdict == "stable"),
+            "status": (dims, np.asarray(status, np.int8).reshape(shape),
+                       {"flag_meanings": " ".join(s.replace("-", "_") for s in core.STATUS_NAMES)})}
+    for name, col in _metric_columns(tuple(metrics)).items():
+        data[name] = (dims, col.reshape(shape))
+    coords = {a.key: a.values for a in axes}
+    return xr.Dataset(data, coords=coords, attrs={
+        "scenario": base.name, "axes": " ".join(dims), "metrics": " ".join(METRIC_NAMES)})
+
+
+def sweep_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
+    """Flat table: one row per grid point."""
+    dims = list(ds["stable"].dims)
+    grids = np.meshgrid(*[ds[d].values for d in dims], indexing="ij")
+    cols = {d: g.ravel() for d, g in zip(dims, grids)}
+    cols["verdict"] = ds["verdict"].values.ravel()
+    for name in METRIC_NAMES:
+        cols[name] = ds[name].values.ravel()
+    return cols

@@ -1,0 +1,497 @@
+"""Campaigns: batch = single runs, results independent of how they are computed, nothing lost.
+
+The default run uses the computed-torque kernel only (one compilation); the other kernels,
+a process-based Dask cluster and the shipped specs are in the slow tests.
+"""
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from auvtrack.actuators import Rudders
+from auvtrack.campaign import aggregate as agg
+from auvtrack.campaign import load_spec, paths, replay, run_campaign, simulate_batch
+from auvtrack.campaign import run as campaign_run
+from auvtrack.campaign.distributions import uniforms
+from auvtrack.campaign.progress import Progress, clock
+from auvtrack.campaign.spec import from_data
+from auvtrack.campaign.store import read_netcdf
+from auvtrack.cli import main
+from auvtrack.config import ConfigError
+from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
+from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
+from auvtrack.references import Sine, SumOfSines, Waypoints
+from auvtrack.scenarios import load_scenario
+from auvtrack.simulate import Initial, Scenario, Settings, simulate
+from auvtrack.vehicle import Coefficients, CrossflowDrag, Vehicle
+
+SPEC = """
+name = "t"
+scenario = "seed-ct-dist10"
+set = ["settings.t_final=2"]
+runs = 24
+seed = 7
+chunk_runs = 8
+series_interval_T = 0.5
+
+[failure]
+tail_max_error_y_L = 0.05
+
+[uncertain]
+coefficients.Y_v = {dist = "normal", rel_std = 0.2}
+u = {dist = "uniform", low = 0.8, high = 1.2}
+disturbance.fraction = {dist = "uniform", low = 0.0, high = 0.6}
+disturbance.t_start = {dist = "uniform", low = 0.2, high = 1.5}
+disturbance.channel = {dist = "choice", values = ["bow", "stern", "both"]}
+initial.psi_deg = {dist = "normal", mean = 30.0, std = 10.0}
+noise.psi_deg = {dist = "uniform", low = 0.0, high = 0.2}
+"""
+# A longer campaign for the interruption tests: 50 chunks of 4 runs of 20 T.
+LONG_SPEC = SPEC.replace('set = ["settings.t_final=2"]', 'set = ["settings.t_final=20"]') \
+    .replace("runs = 24", "runs = 200").replace("chunk_runs = 8", "chunk_runs = 4") \
+    .replace("series_interval_T = 0.5", "series_interval_T = 0") \
+    .replace("high = 1.5}", "high = 15.0}")
+
+
+CLI = "import sys; from auvtrack.cli import main; sys.exit(main())"
+
+
+def write(tmp_path, text, name="spec.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def cli(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def results(folder) -> xr.Dataset:
+    return read_netcdf(Path(folder) / "results.nc")
+
+
+def ct(lam=5.0, **kw) -> Scenario:
+    s = dict(settings=Settings(t_final=3.0, save_every=50), rudders=Rudders(limit_deg=math.inf))
+    s.update(kw)
+    s.setdefault("controller", ComputedTorque(lam=(lam, lam)))
+    return Scenario(**s)
+
+
+# --- batch engine -----------------------------------------------------------------
+
+def mixed_ct_scenarios() -> list[Scenario]:
+    """Computed torque with every per-run input varied, in several kernel groups."""
+    wrong = Coefficients().scaled({"Y_v": 1.3, "N_r": 0.7})
+    two_sines = SumOfSines(y=(Sine(amplitude=1.0, omega=0.5), Sine(amplitude=0.5, omega=1.5)),
+                           psi=(Sine(amplitude_rad=0.5, omega=1.0),))
+    return [
+        ct(),
+        ct(controller=ComputedTorque(lam=(3.0, 4.0), design=wrong)),
+        ct(vehicle=Vehicle(coefficients=Coefficients().scaled({"Y_v": 0.8, "u": 1.1}))),
+        ct(disturbances=(StepDisturbance("both", 0.2, 0.5, 2.0),)),
+        ct(disturbances=(StepDisturbance("bow", 0.1, 0.2, 1.0),
+                         StepDisturbance("yaw", -0.1, 1.0, 2.5),
+                         StepDisturbance("sway", 0.3, 1.5, 3.0))),
+        ct(initial=Initial(y=0.3, psi_deg=-20.0, v=0.1, r_deg_per_T=5.0)),
+        ct(reference=two_sines),
+        ct(vehicle=Vehicle(drag=CrossflowDrag(enabled=True, nodes=8))),
+        ct(noise=SensorNoise(y=0.01, psi_deg=0.3)),
+        ct(variations=(ParameterVariation("hydrodynamic", 0.3, 2.0),)),
+        ct(rudders=Rudders(limit_deg=20.0, rate_limit_deg_per_T=200.0)),
+        ct(disturbances=(StepDisturbance("bow", 5.0, 0.5, 3.0),)),  # fails: not stable
+        ct(settings=Settings(t_final=2.0, save_every=20, control_period=0.01)),  # another group
+        ct(settings=Settings(t_final=1.5, save_every=50, tail_fraction=0.5)),    # another group
+        ct(noise=SensorNoise(psi_deg=0.3, seed=5)),                              # another group
+    ]
+
+
+def assert_same_as_simulate(scenarios, batch):
+    for i, sc in enumerate(scenarios):
+        single = simulate(sc)
+        assert batch.metrics[i] == single.metrics, i
+        got, want = batch.result(i).table(), single.table()
+        assert list(got) == list(want)
+        for name in want:
+            np.testing.assert_array_equal(got[name], want[name], err_msg=f"run {i}: {name}")
+
+
+def test_batch_equals_simulate_for_every_kind_of_variation():
+    scenarios = mixed_ct_scenarios()
+    batch = simulate_batch(scenarios, save_every=None)
+    assert batch.metrics[11]["verdict"] != "stable"
+    assert sum(m["verdict"] == "stable" for m in batch.metrics) >= 10
+    assert_same_as_simulate(scenarios, batch)
+
+
+def test_batch_does_not_depend_on_threads_or_order():
+    scenarios = mixed_ct_scenarios()
+    one = simulate_batch(scenarios, workers=1)
+    two = simulate_batch(scenarios, workers=2)
+    rev = simulate_batch(scenarios[::-1], workers=2)
+    np.testing.assert_array_equal(one.accumulators, two.accumulators)
+    np.testing.assert_array_equal(one.accumulators, rev.accumulators[::-1])
+    assert one.metrics == two.metrics
+    with pytest.raises(ValueError, match="save_every=0"):
+        one.result(0)
+
+
+def test_run_ids_select_the_noise_stream():
+    sc = ct(noise=SensorNoise(psi_deg=0.5))
+    b = simulate_batch([sc, sc, sc], run_ids=[0, 1, 0])
+    assert b.metrics[0] == b.metrics[2] == simulate(sc).metrics
+    assert b.metrics[1]["rms_error_psi_deg"] != b.metrics[0]["rms_error_psi_deg"]
+
+
+@pytest.mark.slow
+def test_batch_equals_simulate_across_controllers_and_references():
+    waypoints = Waypoints(t=(0.0, 1.0, 2.5), y=(0.0, 0.5, 0.2), psi_deg=(30.0, 10.0, 0.0))
+    scenarios = [
+        ct(controller=SlidingMode()), ct(controller=SlidingMode(switching="sgn")),
+        ct(controller=AdaptiveComputedTorque(phi=(5.0, 5.0))), ct(reference=waypoints),
+        ct(controller=AdaptiveComputedTorque(phi=(5.0, 5.0), acceleration="filtered"),
+           reference=waypoints),
+        ct(), ct(controller=SlidingMode(), disturbances=(StepDisturbance("both", 0.2, 0.5, 2.0),)),
+    ]
+    assert_same_as_simulate(scenarios, simulate_batch(scenarios, save_every=None, workers=2))
+
+
+# --- keys and distributions -------------------------------------------------------
+
+def test_paths_set_values_through_aliases_and_reject_bad_ones():
+    base = load_scenario("seed-ct-dist10")
+    sc = paths.apply(base, {paths.canonical("u"): 1.1, paths.canonical("disturbance.fraction"): 0.3,
+                            "controller.lambda": 4.0, "initial.psi_deg": 10.0})
+    assert sc.vehicle.coefficients.u == 1.1 and sc.disturbances[0].fraction == 0.3
+    assert sc.controller.lam == (4.0, 4.0) and sc.initial.psi_deg == 10.0
+    assert sc.controller.design.u == 1.0  # the design model is not the truth
+    assert paths.targets(base, "omega", "x") == ("reference.y.0.omega", "reference.psi.0.omega")
+    for bad, msg in ((("vehicle.coefficients.Yv", 1.0), "unknown key 'Yv'"),
+                     (("vehicle.coefficients.u", -1.0), "u must be a positive number"),
+                     (("disturbances.2.fraction", 0.1), "no entry '2'"),
+                     (("disturbances.0.channel", "up"), "'up' is not allowed")):
+        with pytest.raises(ConfigError, match=msg):
+            paths.apply(base, dict([bad]))
+
+
+def test_draws_depend_only_on_seed_key_and_run():
+    u = uniforms(3, "u", np.arange(1000))
+    np.testing.assert_array_equal(u[100:110], uniforms(3, "u", np.arange(100, 110)))
+    assert 0 < u.min() and u.max() < 1 and abs(u.mean() - 0.5) < 0.03
+    assert abs(np.corrcoef(u, uniforms(3, "v", np.arange(1000)))[0, 1]) < 0.1
+    assert not np.array_equal(u, uniforms(4, "u", np.arange(1000)))
+    data = {"scenario": "seed-ct-dist10", "seed": 7,
+            "uncertain": {"u": {"dist": "uniform", "low": 0.8, "high": 1.2}}}
+    one = from_data(data, "a").draw(np.arange(50))
+    more = dict(data, uncertain={**data["uncertain"], "initial.y": {"dist": "normal", "mean": 0,
+                                                                    "std": 1}})
+    two = from_data(more, "b").draw(np.arange(50))
+    np.testing.assert_array_equal(one["u"], two["u"])  # adding a quantity keeps the others
+
+
+def test_distributions_have_their_moments_and_bounds():
+    base = {"scenario": "seed-ct-dist10", "seed": 1, "uncertain": {
+        "coefficients.Y_v": {"dist": "normal", "rel_std": 0.1},
+        "initial.psi_deg": {"dist": "normal", "mean": 30, "std": 10, "min": 20, "max": 35},
+        "u": {"dist": "loguniform", "low": 0.5, "high": 2.0},
+        "disturbance.t_start": {"dist": "uniform", "rel_low": -0.5, "rel_high": 0.5},
+        "disturbance.channel": {"dist": "choice", "values": ["bow", "stern"], "weights": [3, 1]}}}
+    v = from_data(base, "x").draw(np.arange(20000))
+    y_v = Coefficients().Y_v
+    assert v["coefficients.Y_v"].mean() == pytest.approx(y_v, rel=0.01)
+    assert v["coefficients.Y_v"].std() == pytest.approx(0.1 * abs(y_v), rel=0.03)
+    assert 20 <= v["initial.psi_deg"].min() and v["initial.psi_deg"].max() <= 35
+    assert np.log(v["u"]).mean() == pytest.approx(0.0, abs=0.02)
+    assert 5.0 <= v["disturbance.t_start"].min() and v["disturbance.t_start"].max() <= 15.0
+    assert (v["disturbance.channel"] == 0).mean() == pytest.approx(0.75, abs=0.01)
+
+
+def test_hydrodynamic_group_is_one_input_per_coefficient():
+    spec = from_data({"scenario": "seed-ct", "uncertain": {
+        "coefficients.hydrodynamic": {"dist": "normal", "rel_std": 0.1},
+        "coefficients.Y_v": {"dist": "uniform", "rel_low": 0, "rel_high": 0.1}}}, "x")
+    assert len(spec.uncertain) == 12
+    assert [u.dist for u in spec.uncertain if u.key == "coefficients.Y_v"][0].low < 0
+
+
+# --- aggregate --------------------------------------------------------------------
+
+def test_wilson_interval_matches_the_formula():
+    z = 1.959963984540054
+    for k, n in ((0, 10), (3, 40), (40, 40), (17, 1000)):
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        assert agg.wilson(k, n) == pytest.approx((max(0, centre - half), min(1, centre + half)))
+    assert agg.wilson(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)  # the textbook value
+
+
+def test_cvar_quantiles_auc_cramers_v_against_direct_computation():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=1000)
+    assert agg.cvar(x, 0.95) == pytest.approx(np.sort(x)[-50:].mean())
+    assert agg.cvar(np.arange(10.0), 0.95) == 9.0
+    stats = agg.summary_stats(x)
+    assert stats["q05"] == np.quantile(x, 0.05) and stats["q95"] == np.quantile(x, 0.95)
+    y = rng.normal(size=300)
+    pos = rng.random(300) < 0.3
+    y[pos] += 1.0
+    a, b = y[pos], y[~pos]
+    wins = (a[:, None] > b[None, :]).sum() + 0.5 * (a[:, None] == b[None, :]).sum()
+    pairwise = wins / (a.size * b.size)
+    assert agg.auc(y, pos) == pytest.approx(pairwise)
+    codes = rng.integers(0, 3, 300)
+    pos2 = rng.random(300) < np.array([0.1, 0.5, 0.2])[codes]
+    table = np.array([[np.sum((codes == c) & (pos2 == f)) for f in (0, 1)] for c in range(3)],
+                     float)
+    expected = table.sum(1, keepdims=True) * table.sum(0, keepdims=True) / table.sum()
+    v = math.sqrt(((table - expected) ** 2 / expected).sum() / table.sum())
+    assert agg.cramers_v(codes, pos2, 3) == pytest.approx(v)
+
+
+def test_failure_drivers_rank_the_input_that_decides():
+    rng = np.random.default_rng(1)
+    n = 2000
+    inputs = np.column_stack([rng.random(n), rng.random(n), rng.integers(0, 2, n)])
+    failed = (inputs[:, 1] > 0.8) | ((inputs[:, 2] == 1) & (rng.random(n) < 0.05))
+    d = agg.failure_drivers(inputs, ["noise", "gain", "side"], failed, {"side": ["a", "b"]})
+    assert [x["input"] for x in d][:2] == ["gain", "side"]
+    noise = [x for x in d if x["input"] == "noise"][0]
+    assert d[0]["auc"] > 0.9 and abs(noise["cliffs_delta"]) < 0.1
+    assert d[1]["failure_rate_by_value"]["a"] < d[1]["failure_rate_by_value"]["b"]
+    assert agg.failure_drivers(inputs, ["a", "b", "c"], np.zeros(n, bool), {}) == []
+
+
+# --- campaigns --------------------------------------------------------------------
+
+def test_campaign_is_identical_whatever_the_chunks_and_threads(tmp_path):
+    spec = load_spec(str(write(tmp_path, SPEC)))
+    a = run_campaign(spec, tmp_path / "a", workers=2, progress=False)
+    b = run_campaign(spec.with_options(chunk_runs=5), tmp_path / "b", workers=1, progress=False)
+    xr.testing.assert_identical(results(tmp_path / "a"), results(tmp_path / "b"))
+    ds = a.results
+    assert ds["series"].dims == ("run", "time", "signal") and ds.sizes["time"] == 5
+    assert 0 < int(ds["failed"].sum()) < 24 and a.aggregate["failures"] == int(ds["failed"].sum())
+    assert (tmp_path / "a" / "summary.csv").read_text().count("\n") == 25
+    assert json.loads((tmp_path / "a" / "aggregate.json").read_text())["runs"] == 24
+    assert (tmp_path / "a" / "figure.png").read_bytes()[:4] == b"\x89PNG"
+    # a run of the campaign is the same as simulating its scenario alone
+    for run in (0, 5, 23):
+        r = replay(spec, run)
+        assert r.metrics["rms_error_y_L"] == float(ds["rms_error_y_L"].sel(run=run))
+        assert r.verdict == str(ds["verdict"].sel(run=run).values)
+    sc = spec.scenarios(np.array([5]))[0]
+    drawn = float(ds["inputs"].sel(run=5, input="disturbance.fraction"))
+    assert sc.disturbances[0].fraction == drawn
+    # the aggregate is that of the per-run numbers
+    ok = ~ds["failed"].values
+    perf = a.aggregate["performance_over_non_failed_runs"]["rms_error_y_L"]
+    assert perf["q50"] == np.quantile(ds["rms_error_y_L"].values[ok], 0.5)
+    assert a.aggregate["failure_rate_ci95"] == list(agg.wilson(a.aggregate["failures"], 24))
+    # growing the campaign reuses the finished chunks
+    c = run_campaign(spec.with_options(runs=32), tmp_path / "a", progress=False)
+    assert (c.reused_chunks, c.computed_chunks) == (3, 1)
+    xr.testing.assert_identical(c.results.isel(run=slice(0, 24)).drop_attrs(), ds.drop_attrs())
+
+
+def test_resume_after_kill_gives_the_uninterrupted_results(tmp_path):
+    spec_file = write(tmp_path, LONG_SPEC)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", CLI, "montecarlo", str(spec_file),
+                             "--out", str(out), "--workers", "1", "--no-progress"],
+                            stderr=subprocess.PIPE)
+    chunks = out / "chunks"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(chunks.glob("runs-*.nc"))) < 3:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = sorted(chunks.glob("runs-*.nc"))
+    assert 3 <= len(done) < 50 and not (out / "results.nc").exists()
+    spec = load_spec(str(spec_file))
+    resumed = run_campaign(spec, out, progress=False)
+    assert resumed.reused_chunks >= len(done)
+    assert resumed.computed_chunks == 50 - resumed.reused_chunks
+    whole = run_campaign(spec, tmp_path / "whole", progress=False)
+    assert whole.computed_chunks == 50
+    xr.testing.assert_identical(results(out), results(tmp_path / "whole"))
+    assert not [p for p in out.rglob(".*") if p.name != ".lock"]
+
+
+def test_ctrl_c_keeps_finished_chunks_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    spec_file = write(tmp_path, SPEC)
+    real, calls = campaign_run.compute_chunk, []
+
+    def interrupted_on_third(*args):
+        calls.append(args)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(campaign_run, "compute_chunk", interrupted_on_third)
+    out = tmp_path / "o"
+    code, _, err = cli(["montecarlo", spec_file, "--out", out], capsys)
+    assert code == 130 and "Resume with: auvtrack montecarlo" in err and str(out) in err
+    assert len(list((out / "chunks").glob("runs-*.nc"))) == 2 and not (out / "results.nc").exists()
+    monkeypatch.setattr(campaign_run, "compute_chunk", real)
+    code, stdout, _ = cli(["montecarlo", spec_file, "--out", out], capsys)
+    assert code == 0 and "computed 1 chunks, reused 2" in stdout
+    full = tmp_path / "full"
+    assert cli(["montecarlo", spec_file, "--out", full], capsys)[0] == 0
+    xr.testing.assert_identical(results(out), results(full))
+
+
+def test_too_many_workers_is_a_usage_error(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, _, err = cli(["montecarlo", write(tmp_path, SPEC), "--out", out, "--workers", "100000"],
+                       capsys)
+    assert code == 2 and "workers must be between 1 and" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_changed_spec_is_refused_on_resume(tmp_path, capsys):
+    spec_file = write(tmp_path, SPEC)
+    out = tmp_path / "o"
+    assert cli(["montecarlo", spec_file, "--out", out, "--runs", "8"], capsys)[0] == 0
+    before = sorted(p.name for p in out.rglob("*"))
+    code, _, err = cli(["montecarlo", spec_file, "--out", out, "--runs", "8", "--seed", "8"],
+                       capsys)
+    assert code == 2 and "belongs to another campaign" in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in out.rglob("*")) == before
+
+
+@pytest.mark.parametrize("change, message", [
+    (("runs = 24", "runs = 24\nbogus = 1"), "unknown key 'bogus'"),
+    (("u = {", "w = {"), "unknown key 'w'"),
+    (('dist = "uniform", low = 0.8', 'dist = "gamma", low = 0.8'), "dist must be one of"),
+    (("rel_std = 0.2", "rel_sd = 0.2"), "unknown key 'rel_sd'"),
+    (("low = 0.8, high = 1.2", "low = 1.2, high = 0.8"), "need low <= high"),
+    (("rel_std = 0.2}", "rel_std = 0.2}\nsettings.dt = {dist = \"uniform\", low = 0, high = 1}"),
+     "cannot be uncertain"),
+    (('u = {dist = "uniform", low = 0.8, high = 1.2}', 'u = {dist = "normal", mean = 1, std = 2}'),
+     "run .*: vehicle.coefficients: u must be a positive number"),
+    (("tail_max_error_y_L = 0.05", "tail_error = 0.05"), "unknown metric 'tail_error'"),
+    (('scenario = "seed-ct-dist10"', 'scenario = "seed-ct"'), "has no disturbance to vary"),
+])
+def test_a_bad_spec_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, change, message):
+    assert change[0] in SPEC
+    spec_file = write(tmp_path, SPEC.replace(*change))
+    out = tmp_path / "o"
+    code, stdout, err = cli(["montecarlo", spec_file, "--out", out], capsys)
+    assert code == 2 and stdout == ""
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith("auvtrack: error: ") and __import__("re").search(message, err), err
+    assert not out.exists()
+
+
+def test_dask_local_cluster_gives_the_in_process_results(tmp_path):
+    from distributed import Client, LocalCluster
+
+    spec = load_spec(str(write(tmp_path, SPEC)))
+    run_campaign(spec, tmp_path / "here", progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        r = run_campaign(spec, tmp_path / "dask", scheduler=client, progress=False)
+    assert r.computed_chunks == 3
+    xr.testing.assert_identical(results(tmp_path / "here"), results(tmp_path / "dask"))
+
+
+@pytest.mark.slow
+def test_dask_worker_processes_give_the_in_process_results(tmp_path):
+    from distributed import Client, LocalCluster
+
+    spec = load_spec(str(write(tmp_path, SPEC)))
+    run_campaign(spec, tmp_path / "here", progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        r = run_campaign(spec, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                         progress=False)
+    assert r.computed_chunks == 3
+    xr.testing.assert_identical(results(tmp_path / "here"), results(tmp_path / "dask"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["montecarlo-computed-torque", "montecarlo-adaptive",
+                                  "montecarlo-sliding"])
+def test_shipped_specs_run(tmp_path, capsys, name):
+    code, out, _ = cli(["montecarlo", name, "--runs", "40", "--chunk-runs", "20", "--out",
+                        tmp_path / name], capsys)
+    assert code == 0 and "40 runs" in out
+    ds = results(tmp_path / name)
+    assert ds.sizes["run"] == 40 and ds.sizes["input"] == 20
+
+
+# --- sweeps and progress ----------------------------------------------------------
+
+def test_sweep_writes_a_map_equal_to_single_runs(tmp_path, capsys):
+    out = tmp_path / "s"
+    code, stdout, _ = cli(["sweep", "--scenario", "seed-ct-dist10", "--set", "settings.t_final=2",
+                           "--set", "disturbances.0.t_start=0.5", "--x", "controller.lambda=2:8:3",
+                           "--y", "disturbance.fraction=0,2.5",
+                           "--metric", "rms_error_y_L", "--out", out], capsys)
+    assert code == 0 and "grid points stable" in stdout
+    ds = read_netcdf(out / "sweep.nc")
+    assert ds["rms_error_y_L"].dims == ("controller.lambda", "disturbance.fraction")
+    assert ds["stable"].shape == (3, 2) and not ds["stable"].values.all()
+    sc = load_scenario("seed-ct-dist10", ["settings.t_final=2", "disturbances.0.t_start=0.5",
+                                          "controller.lambda=8",
+                                          "disturbances.0.fraction=2.5"])
+    m = simulate(sc).metrics
+    assert float(ds["rms_error_y_L"].sel({"controller.lambda": 8.0, "disturbance.fraction": 2.5})) \
+        == m["rms_error_y_L"]
+    assert (out / "heatmap.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "sweep.csv").read_text().count("\n") == 7
+    code, _, err = cli(["sweep", "--scenario", "seed-ct", "--x", "controller.lamda=1:2:2",
+                        "--out", tmp_path / "bad"], capsys)
+    assert code == 2 and "unknown key 'lamda'" in err and not (tmp_path / "bad").exists()
+
+
+def test_sweep_over_omega_sets_both_channels(tmp_path, capsys):
+    out = tmp_path / "w"
+    code, _, _ = cli(["sweep", "--scenario", "seed-ct", "--set", "settings.t_final=1",
+                      "--x", "omega=0.5,1.0", "--out", out], capsys)
+    assert code == 0
+    ds = read_netcdf(out / "sweep.nc")
+    sc = load_scenario("seed-ct", ["settings.t_final=1", "reference.y.0.omega=0.5",
+                                   "reference.psi.0.omega=0.5"])
+    want = simulate(sc).metrics["tail_rms_error_y_L"]
+    assert float(ds["tail_rms_error_y_L"].sel(omega=0.5)) == want
+
+
+class _Stream:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar_live_and_final_line():
+    s = _Stream(tty=True)
+    p = Progress(100, "mc", stream=s, interval_s=0.0, done=20)
+    p.advance(40)
+    assert "60/100 runs" in s.text and "ETA" in s.text and s.text.startswith("\r")
+    p.close()
+    assert s.text.endswith("\n") and s.text.count("\n") == 1
+    assert "40 runs/s" not in s.text  # the 20 found done are not in the rate
+    quiet = _Stream(tty=False)
+    q = Progress(10, "sweep", stream=quiet)
+    q.advance(10)
+    q.close()
+    assert quiet.text.count("\n") == 1 and "10/10 runs 100%" in quiet.text and "done" in quiet.text
+    assert clock(3725) == "1:02:05" and clock(65) == "1:05"
