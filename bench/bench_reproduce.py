@@ -25,13 +25,12 @@ from pathlib import Path
 FULL_TARGET_S, TABLE2_TARGET_S = 60.0, 2.0
 
 
-# The console script's entry point (``python -m auvtrack.cli`` would not see subcommands
-# registered by extension modules: they register into ``auvtrack.cli``, not ``__main__``).
-ENTRY = "import sys; from auvtrack.cli import main; sys.exit(main())"
+# The command as a user runs it, with this interpreter.
+COMMAND = [sys.executable, "-m", "auvtrack"]
 
 
 def cli_command() -> list[str]:
-    return [sys.executable, "-c", ENTRY, "reproduce", "--quiet"]
+    return [*COMMAND, "reproduce", "--quiet"]
 
 
 def time_cli(extra: list[str]) -> float:
@@ -121,7 +120,7 @@ def main() -> int:
 
 def time_startup() -> float:
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", ENTRY, "--help"], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([*COMMAND, "--help"], check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
 
 
