@@ -68,6 +68,12 @@ BAD = [
     ("set unknown", GOOD, ["--set", "settings.dtt=1"], "settings: unknown key 'dtt'"),
     ("negative gain", GOOD, ["--set", "controller.lambda=-1"], "lambda must be a positive number"),
     ("unknown parameter", GOOD + "[[variations]]\nparameter = 'Y_x'\n", [], "unknown parameter 'Y_x'"),
+    ("set into a value", GOOD, ["--set", "controller.lambda.0.x=1"], "is a value, not a table"),
+    ("infinite", GOOD, ["--set", "initial.y=inf"], "expected a finite number, got inf"),
+    ("nan", GOOD, ["--set", "settings.dt=nan"], "expected a finite number"),
+    ("too many steps", GOOD, ["--set", "settings.t_final=1e9"], "at most 1e+10"),
+    ("too many samples", GOOD, ["--set", "settings.t_final=1e6", "--set", "settings.save_every=1"],
+     "raise save_every"),
 ]
 
 
@@ -84,6 +90,28 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, label, text
     assert not out_dir.exists()
 
 
+def test_bad_files_and_output_paths(tmp_path, capsys):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes("name = 'caf\xe9'\n".encode("latin-1"))
+    code, _, err = run(["run", "--scenario", str(f)], capsys)
+    assert code == 2 and "not UTF-8" in err and len(err.strip().splitlines()) == 1
+    plain = tmp_path / "plain"
+    plain.write_text("x")
+    code, _, err = run(["run", "--scenario", "seed-ct", "--out", str(plain / "o")], capsys)
+    assert code == 2 and f"{plain} is not a directory" in err
+    code, _, err = run(["run", "--scenario", "seed-ct", "--out", str(plain)], capsys)
+    assert code == 2 and "exists and is not a directory" in err
+
+
+def test_run_failing_at_the_first_step_reports_its_sample(capsys):
+    code, out, _ = run(["run", "--scenario", "seed-ct", "--set", "settings.max_rudder_deg=1",
+                        "--json"], capsys)
+    m = json.loads(out)
+    assert code == 0 and m["verdict"] == "rudder-runaway" and m["t_end_T"] == 0.0
+    assert m["samples"] == 1 and m["max_abs_rudder_cmd_deg"] > 1.0
+    assert m["tail_rms_error_y_L"] is None  # no sample in the tail window
+
+
 def test_unknown_scenario_and_missing_file(tmp_path, capsys):
     code, _, err = run(["run", "--scenario", "seed-nope"], capsys)
     assert code == 2 and "unknown scenario 'seed-nope'" in err
@@ -93,8 +121,10 @@ def test_unknown_scenario_and_missing_file(tmp_path, capsys):
 
 def test_set_overrides_apply(capsys):
     code, out, _ = run(["run", "--scenario", "seed-ct", "--set", "settings.t_final=1",
-                        "--set", "rudders.limit_deg=20", "--json"], capsys)
+                        "--set", "rudders.limit_deg=40", "--json"], capsys)
     assert code == 0
     m = json.loads(out)
-    assert m["samples"] <= 1001 and m["delta_b_max_deg"] <= 20.0
+    assert m["verdict"] == "stable" and m["samples"] == 1001
+    assert m["delta_b_max_deg"] == 40.0 and m["delta_b_cmd_max_deg"] > 40.0
+    assert m["saturated_fraction"] > 0
     assert m["saturated_fraction"] > 0

@@ -1,6 +1,7 @@
 """The core: each law and the integrator checked against mathematics or an independent method."""
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -198,13 +199,17 @@ def test_adaptive_lyapunov_function_never_increases_and_error_vanishes():
 
 
 def test_spr_check_matches_frequency_response():
-    """The SPR verdict (φ < 2λ) agrees with min over ω of Re[(jω+φ)/(-ω²+2λjω+λ²)]."""
-    w = np.logspace(-3, 4, 20000)
-    for lam, phi in [(10, 100), (15, 100), (3, 2), (3, 5.9), (3, 6.1), (1, 0.5)]:
-        s = 1j * w
+    """The package's SPR verdict agrees with the frequency response: Re h(jω) > 0 on a grid
+    of ω, and ω² Re h(jω) staying positive as ω → ∞, for h = (s+φ)/(s²+2λs+λ²)."""
+    w = np.logspace(-3, 5, 40000)
+    s = 1j * w
+    for lam, phi in [(10, 100), (15, 100), (3, 2), (3, 5.9), (3, 6.1), (1, 0.5), (2, 4.0)]:
         re = np.real((s + phi) / (s * s + 2 * lam * s + lam * lam))
-        spr = np.min(re * w * w) > 0  # ω² Re h stays positive, also as ω → ∞
-        assert spr == (phi < 2 * lam), (lam, phi)
+        spr = bool(np.all(re > 0) and re[-1] * w[-1] ** 2 > 1e-3)  # and ω² Re h ↛ 0 as ω → ∞
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SPRWarning)
+            ctl = AdaptiveComputedTorque(lam=(lam, 1.0), phi=(phi, 0.5))
+        assert (not ctl.spr_violations()) == spr, (lam, phi)
 
 
 def test_seed_gains_warn_about_spr():
@@ -350,3 +355,15 @@ def test_sensor_noise_is_seeded():
                for n in (noise, noise, dataclasses.replace(noise, seed=4)))
     assert np.array_equal(a.states, b.states)
     assert np.max(np.abs(a.states - c.states)) > 1e-3
+
+
+def test_projection_keeps_estimates_in_their_box():
+    """A narrow box (±5 %) around a 20-40 %-wrong design: the estimates press against it
+    and never leave it (the projection of ``ad_state_rate`` and the clamp of ``ad_post_step``)."""
+    ctl = AdaptiveComputedTorque(lam=(3.0, 3.0), phi=(1.0, 1.0), gamma=(50.0,), design=WRONG,
+                                 bound=0.05)
+    est = simulate(scenario(ctl, SLOW_REF, t_final=20.0, save_every=10)).controller_states[:, :8]
+    lo, hi = ctl.estimate_box()
+    assert np.all(est >= lo) and np.all(est <= hi)
+    at_bound = np.isclose(est, lo, rtol=1e-12, atol=0) | np.isclose(est, hi, rtol=1e-12, atol=0)
+    assert at_bound.mean() > 0.1

@@ -8,7 +8,7 @@ import auvtrack.core.vehicle as kv
 
 ROOT = Path(__file__).resolve().parents[1]
 PHYSICS = [kv.mass_matrix, kv.model_matrices, kv.crossflow_drag, kv.plant_rhs,
-           kc.invert_model, kc.ct_servo, kc.ct_command, kc.sm_command, kc.sliding_surfaces,
+           kc.invert_model, kc.ct_servo, kc.ct_command, kc.sm_command,
            kc.parameter_functions, kc.parameterized_law, kc.ad_command, kc.regressor,
            kc.ad_state_rate]
 

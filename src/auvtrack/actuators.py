@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -14,7 +14,7 @@ class Rudders:
     """Both rudders saturate at ±limit_deg (``inf``: no limit, as in Table 1's "required
     range"). With a rate limit, each rudder is a servo δ̇ = clip((sat(δ_cmd) - δ)/τ, ±rate)."""
 
-    limit_deg: float = 30.0
+    limit_deg: float = field(default=30.0, metadata={"inf": True})
     rate_limit_deg_per_T: float = 0.0
     servo_time_constant: float = 0.05
 

@@ -1,7 +1,8 @@
 """``auvtrack`` command line: a thin layer over the Python API.
 
-Subcommands register themselves in :data:`COMMANDS` (name → (add_arguments, run)). Bad
-input is one line on stderr, exit status 2, and nothing written.
+Subcommands register themselves in :data:`COMMANDS` (name → (add_arguments, run, help)).
+Bad input (a scenario, an option, an output path) is one line on stderr, exit status 2,
+and nothing written; it is checked before any simulation.
 """
 from __future__ import annotations
 
@@ -38,36 +39,57 @@ def add_run(p):
     p.add_argument("--json", action="store_true", help="print the metrics as JSON on stdout")
 
 
-def cmd_run(args) -> int:
+def write_run_files(out_dir: Path, result) -> None:
+    """timeseries.csv, metrics.json and figure.png of one run, each written atomically."""
     from . import io
     from .plotting import run_figure
+
+    metrics = {"scenario": result.scenario.name, **result.metrics}
+    files = {"timeseries.csv": io.csv_text(result.table()).encode(),
+             "metrics.json": io.to_json(metrics).encode(), "figure.png": run_figure(result)}
+    for name, data in files.items():
+        io.atomic_write_bytes(out_dir / name, data)
+
+
+def output_dir(path: Path | None, option: str = "--out") -> Path | None:
+    """``path`` checked as an output directory before any work (one-line error otherwise)."""
+    from . import io
+
+    if path is None:
+        return None
+    try:
+        return io.check_output_dir(path, option)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
+def _fmt(value, spec=".4g") -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def cmd_run(args) -> int:
+    from . import io
     from .scenarios import load_scenario
     from .simulate import simulate
 
     scenario = load_scenario(args.scenario, args.set)
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out}: exists and is not a directory")
+    out = output_dir(args.out)
     result = simulate(scenario)
-    if args.out is not None:
-        files = {
-            "timeseries.csv": io.csv_text(result.table()).encode(),
-            "metrics.json": io.to_json({"scenario": scenario.name, **result.metrics}).encode(),
-            "figure.png": run_figure(result),
-        }
-        for name, data in files.items():
-            io.atomic_write_bytes(args.out / name, data)
+    if out is not None:
+        write_run_files(out, result)
+    m = result.metrics
+    sat = m["saturated_fraction"]
     if args.json:
-        sys.stdout.write(io.to_json({"scenario": scenario.name, **result.metrics}))
-    else:
-        m = result.metrics
-        print(f"{scenario.name}: {m['verdict']} ({m['reason']})")
-        print(f"  RMS error y {m['rms_error_y_L']:.4g} L, psi {m['rms_error_psi_deg']:.4g} deg; "
-              f"max |y~| {m['max_error_y_L']:.4g} L, |psi~| {m['max_error_psi_deg']:.4g} deg")
-        print(f"  delta_s {m['delta_s_cmd_min_deg']:.4g} .. {m['delta_s_cmd_max_deg']:.4g} deg, "
-              f"delta_b {m['delta_b_cmd_min_deg']:.4g} .. {m['delta_b_cmd_max_deg']:.4g} deg "
-              f"(commanded); saturated {100 * m['saturated_fraction']:.3g} % of the time")
-        if args.out is not None:
-            print(f"  wrote {args.out}/timeseries.csv, metrics.json, figure.png")
+        sys.stdout.write(io.to_json({"scenario": scenario.name, **m}))
+        return 0
+    print(f"{scenario.name}: {m['verdict']} ({m['reason']})")
+    print(f"  RMS error y {_fmt(m['rms_error_y_L'])} L, psi {_fmt(m['rms_error_psi_deg'])} deg; "
+          f"max |y~| {_fmt(m['max_error_y_L'])} L, |psi~| {_fmt(m['max_error_psi_deg'])} deg")
+    print(f"  delta_s {_fmt(m['delta_s_cmd_min_deg'])} .. {_fmt(m['delta_s_cmd_max_deg'])} deg, "
+          f"delta_b {_fmt(m['delta_b_cmd_min_deg'])} .. {_fmt(m['delta_b_cmd_max_deg'])} deg "
+          f"(commanded); saturated {_fmt(None if sat is None else 100 * sat, '.3g')} % of the time")
+    if out is not None:
+        print(f"  wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
 
 

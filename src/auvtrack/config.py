@@ -2,7 +2,9 @@
 
 ``build(cls, data, where)`` walks the dataclass's fields and type hints. Errors are one
 line, naming the place (``scenario.toml: [controller] lambda``) and what is allowed.
-A field may carry ``metadata={"key": "lambda"}`` for a TOML key that is no Python name.
+A field may carry ``metadata={"key": "lambda"}`` for a TOML key that is no Python name, and
+``metadata={"inf": True}`` where ``inf`` is a meaningful value (no rudder limit); any other
+non-finite number is rejected.
 """
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def convert(tp, value, where: str):
+def convert(tp, value, where: str, allow_inf: bool = False):
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
@@ -45,7 +47,7 @@ def convert(tp, value, where: str):
         errors = []
         for a in args:
             try:
-                return convert(a, value, where)
+                return convert(a, value, where, allow_inf)
             except ConfigError as e:
                 errors.append(e)
         raise errors[-1]
@@ -60,19 +62,23 @@ def convert(tp, value, where: str):
                 value = [value]
             if not isinstance(value, (list, tuple)):
                 raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-            return tuple(convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+            return tuple(convert(args[0], v, f"{where}[{i}]", allow_inf)
+                         for i, v in enumerate(value))
         if not isinstance(value, (list, tuple)):
             value = [value] * len(args)  # a scalar stands for every entry (λ1 = λ2)
         if len(value) != len(args):
             raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
-        return tuple(convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(convert(a, v, f"{where}[{i}]", allow_inf)
+                     for i, (a, v) in enumerate(zip(args, value)))
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a table, got {value!r}")
         return build(tp, value, where)
     if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value) and not (allow_inf and math.isinf(value) and value > 0):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -100,7 +106,8 @@ def build(cls, data: dict, where: str):
     kwargs = {}
     for key, f in fields.items():
         if key in data:
-            kwargs[f.name] = convert(hints[f.name], data[key], f"{where}.{key}" if where else key)
+            kwargs[f.name] = convert(hints[f.name], data[key], f"{where}.{key}" if where else key,
+                                     f.metadata.get("inf", False))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{where}: missing key {key!r}")
     try:

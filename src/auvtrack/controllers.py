@@ -181,8 +181,9 @@ class AdaptiveComputedTorque(Controller):
 
     def spr_violations(self) -> list[str]:
         out = []
-        for j, (lam, phi) in enumerate(zip(self.lam, self.phi), start=1):
-            if not phi < 2.0 * lam:
+        for j, (lam, phi, margin) in enumerate(zip(self.lam, self.phi, self.spr_margins()),
+                                               start=1):
+            if not margin > 0.0:
                 out.append(f"adaptive gains violate the SPR condition of §2.2 in channel {j}: "
                            f"phi_{j} = {phi:g} must be below K_v = 2*lambda_{j} = {2 * lam:g}; "
                            "the Lyapunov proof of Eq. (10) does not apply")

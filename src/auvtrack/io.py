@@ -18,25 +18,54 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it over."""
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, writer) -> None:
+    """Call ``writer(temporary_path)``, fsync the file, rename it over ``path``, fsync the
+    folder: ``path`` holds the old content or the whole new one, never a part."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 → the mode open() would give
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
+        writer(tmp)
+        with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 → the mode open() would give
         os.replace(tmp, path)
+        _fsync_dir(path.parent)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def check_output_dir(path: Path, option: str = "--out") -> Path:
+    """Raise ``ValueError`` (one line) unless ``path`` is, or can be made, a directory:
+    checked before any work so that a run never computes only to fail at writing."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                where = "exists and is not a directory" if p == path else f"{p} is not a directory"
+                raise ValueError(f"{option} {path}: {where}")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise ValueError(f"{option} {path}: {p} is not writable")
+            break
+    return path
 
 
 def _clean(value):

@@ -36,6 +36,16 @@ def builtin_names() -> list[str]:
     return sorted(p.name[:-5] for p in builtin_dir().iterdir() if p.name.endswith(".toml"))
 
 
+def read_text(path: Path) -> str:
+    """A UTF-8 text file, or one line saying why not."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start})") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+
+
 def read_source(source: str) -> tuple[dict, str]:
     """(raw mapping, label) for a built-in name or a TOML file path."""
     path = Path(source)
@@ -44,7 +54,7 @@ def read_source(source: str) -> tuple[dict, str]:
     elif path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise ConfigError(f"{source}: no such scenario file")
-        text, label = path.read_text(), str(path)
+        text, label = read_text(path), str(path)
     else:
         raise ConfigError(f"unknown scenario {source!r} (built-in: {', '.join(builtin_names())};"
                           " or give a .toml file)")
@@ -73,6 +83,8 @@ def apply_override(data: dict, path: list[str], value, text: str) -> None:
     node = data
     for i, part in enumerate(path):
         last = i == len(path) - 1
+        if not isinstance(node, (dict, list)):
+            raise ConfigError(f"--set {text}: {'.'.join(path[:i])} is a value, not a table")
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
                 raise ConfigError(f"--set {text}: {'.'.join(path[:i])} has no entry {part!r} "
@@ -86,8 +98,6 @@ def apply_override(data: dict, path: list[str], value, text: str) -> None:
                 node[part] = value
             else:
                 node = node.setdefault(part, {})
-                if not isinstance(node, (dict, list)):
-                    raise ConfigError(f"--set {text}: {'.'.join(path[:i + 1])} is not a table")
 
 
 def from_mapping(data: dict, label: str) -> Scenario:
@@ -124,7 +134,7 @@ def from_mapping(data: dict, label: str) -> Scenario:
             kwargs[key] = tuple(build(cls, x, f"{label}: {key}[{i}]") for i, x in enumerate(items))
     try:
         scenario = Scenario(**kwargs)
-        scenario.kernel_inputs()  # cross-table checks (e.g. a disturbance needs a finite limit)
+        scenario.kernel_inputs()  # checks across tables (e.g. a parameter varied twice)
     except ValueError as e:
         if isinstance(e, ConfigError):
             raise

@@ -28,6 +28,8 @@ RUDDER_COLUMNS = ("delta_s_cmd_deg", "delta_b_cmd_deg", "delta_s_deg", "delta_b_
 # Internal to user units, per saved column (x, y, ψ, v, r, servo δs, servo δb) and reference.
 _STATE_SCALE = np.array([1, 1, 180 / math.pi, 1, 180 / math.pi, 1, 1])
 _REF_SCALE = np.array([1, 1, 1, 180 / math.pi, 180 / math.pi, 180 / math.pi])
+MAX_STEPS = 10**10  # a run's steps (about an hour of compute at 300 ns/step)
+MAX_SAVED = 10**7   # saved samples of one run (about 1.4 GB of series)
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,15 @@ class Settings:
         positive("max_error_psi_deg", self.max_error_psi_deg)
         positive("max_rudder_deg", self.max_rudder_deg)
         check(0 < self.tail_fraction <= 1, "tail_fraction must be in (0, 1]")
+        check(self.n_steps <= MAX_STEPS, f"t_final/dt = {self.n_steps:.3g} steps; at most "
+              f"{MAX_STEPS:.0e} (a larger dt or a shorter run)")
+        check(self.n_saved <= MAX_SAVED, f"saving every {self.save_every} steps keeps "
+              f"{self.n_saved:.3g} samples; at most {MAX_SAVED:.0e} (raise save_every)")
+
+    @property
+    def t_tail(self) -> float:
+        """Start of the tail window of the metrics (T)."""
+        return self.t_final * (1.0 - self.tail_fraction)
 
     @property
     def n_steps(self) -> int:
@@ -168,34 +179,41 @@ def verdict_reason(status: int, t_fail: float, settings: Settings) -> str:
 
 
 def metrics_from(acc: np.ndarray, status: int, t_fail: float, settings: Settings) -> dict:
-    """Named metrics (units in the names) from the kernel's accumulator."""
-    n, tn = max(acc[core.M_N], 1.0), max(acc[core.M_TN], 1.0)
+    """Named metrics (units in the names) from the kernel's accumulator; a quantity with no
+    sample (a run failing at t = 0, or ending before the tail window) is None."""
     deg = 180.0 / math.pi
-    has_tail = acc[core.M_TN] > 0
+    n, tn = acc[core.M_N], acc[core.M_TN]
+
+    def rms(k, count, scale=1.0):
+        return math.sqrt(acc[k] / count) * scale if count else None
+
+    def val(k, count, scale=1.0):
+        return float(acc[k]) * scale if count else None
+
+    extremes = [abs(acc[k]) for k in (core.M_MIN_CS, core.M_MAX_CS, core.M_MIN_CB, core.M_MAX_CB)]
     return {
         "verdict": core.STATUS_NAMES[status],
         "reason": verdict_reason(status, t_fail, settings),
         "t_end_T": float(t_fail),
-        "rms_error_y_L": math.sqrt(acc[core.M_SSE_Y] / n),
-        "rms_error_psi_deg": math.sqrt(acc[core.M_SSE_PSI] / n) * deg,
-        "max_error_y_L": float(acc[core.M_MAX_EY]),
-        "max_error_psi_deg": float(acc[core.M_MAX_EPSI]) * deg,
-        "tail_rms_error_y_L": math.sqrt(acc[core.M_TSSE_Y] / tn) if has_tail else None,
-        "tail_rms_error_psi_deg": math.sqrt(acc[core.M_TSSE_PSI] / tn) * deg if has_tail else None,
-        "tail_max_error_y_L": float(acc[core.M_TMAX_EY]) if has_tail else None,
-        "tail_max_error_psi_deg": float(acc[core.M_TMAX_EPSI]) * deg if has_tail else None,
-        "delta_s_cmd_min_deg": float(acc[core.M_MIN_CS]),
-        "delta_s_cmd_max_deg": float(acc[core.M_MAX_CS]),
-        "delta_b_cmd_min_deg": float(acc[core.M_MIN_CB]),
-        "delta_b_cmd_max_deg": float(acc[core.M_MAX_CB]),
-        "delta_s_min_deg": float(acc[core.M_MIN_AS]),
-        "delta_s_max_deg": float(acc[core.M_MAX_AS]),
-        "delta_b_min_deg": float(acc[core.M_MIN_AB]),
-        "delta_b_max_deg": float(acc[core.M_MAX_AB]),
-        "max_abs_rudder_cmd_deg": float(max(abs(acc[core.M_MIN_CS]), abs(acc[core.M_MAX_CS]),
-                                            abs(acc[core.M_MIN_CB]), abs(acc[core.M_MAX_CB]))),
-        "saturated_fraction": float(acc[core.M_NSAT] / n),
-        "samples": int(acc[core.M_N]),
+        "rms_error_y_L": rms(core.M_SSE_Y, n),
+        "rms_error_psi_deg": rms(core.M_SSE_PSI, n, deg),
+        "max_error_y_L": val(core.M_MAX_EY, n),
+        "max_error_psi_deg": val(core.M_MAX_EPSI, n, deg),
+        "tail_rms_error_y_L": rms(core.M_TSSE_Y, tn),
+        "tail_rms_error_psi_deg": rms(core.M_TSSE_PSI, tn, deg),
+        "tail_max_error_y_L": val(core.M_TMAX_EY, tn),
+        "tail_max_error_psi_deg": val(core.M_TMAX_EPSI, tn, deg),
+        "delta_s_cmd_min_deg": val(core.M_MIN_CS, n),
+        "delta_s_cmd_max_deg": val(core.M_MAX_CS, n),
+        "delta_b_cmd_min_deg": val(core.M_MIN_CB, n),
+        "delta_b_cmd_max_deg": val(core.M_MAX_CB, n),
+        "delta_s_min_deg": val(core.M_MIN_AS, n),
+        "delta_s_max_deg": val(core.M_MAX_AS, n),
+        "delta_b_min_deg": val(core.M_MIN_AB, n),
+        "delta_b_max_deg": val(core.M_MAX_AB, n),
+        "max_abs_rudder_cmd_deg": float(max(extremes)) if n else None,
+        "saturated_fraction": float(acc[core.M_NSAT] / n) if n else None,
+        "samples": int(n),
     }
 
 
@@ -262,6 +280,6 @@ def simulate(scenario: Scenario, run_id: int = 0) -> Result:
         *scenario.kernels(), k.cp, k.cs0, k.coeff, k.var, k.drag_xi, k.drag_w, k.dist, k.act,
         k.sines, k.offset, k.breaks, k.coefs, k.npieces, k.x0, s.dt, s.n_steps, s.hold_every,
         s.save_every, k.noise_std, scenario.noise.seed, k.run_id, k.limits,
-        s.t_final * (1.0 - s.tail_fraction), out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0])
+        s.t_tail, out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0])
     return result_from(scenario, out_t[0], out_x[0], out_extra[0], out_cs[0], acc[0], status,
                    t_fail, n_saved)

@@ -1,9 +1,11 @@
 """Plain-Python twins of the compiled closed loop, written straight from the seed's equations.
 
-They share no code with ``core``: the plant solves Eqs. (19)-(20) with ``numpy.linalg.solve``
-at every call, computed torque solves Eq. (28) = servo for the rudders, the adaptive law
-builds W and Ĥ as matrices. Tests integrate them with scipy's DOP853 and compare with the
-kernel; they are slow and meant for tests and debugging only.
+They share none of the kernel's plant, laws or integrator: the plant solves Eqs. (19)-(20)
+with ``numpy.linalg.solve`` at every call, computed torque and sliding control solve
+Eqs. (28)-(29) = servo for the rudders, the adaptive law builds W and Ĥ as matrices. They
+do reuse the reference evaluation, ``Coefficients.model_matrices`` (the design model's a, b)
+and ``Scenario.kernel_inputs`` (the initial state). Tests integrate them with scipy's DOP853
+and compare with the kernel; they are slow and meant for tests and debugging only.
 """
 from __future__ import annotations
 

@@ -100,13 +100,6 @@ def switching(s, phi, use_sign):
 
 
 @jit(inline="always")
-def sliding_surfaces(meas, ref, lam1, lam2):
-    """s1 = dỹ/dt + λ1 ỹ, s2 = dψ̃/dt + λ2 ψ̃ (§3.4; printed with the tildes lost)."""
-    ey, eyd, ep, epd = tracking_errors(meas, ref)
-    return eyd + lam1 * ey, epd + lam2 * ep
-
-
-@jit(inline="always")
 def sm_command(t, meas, ref, cp, cs):
     """U = B⁻¹(N̈_r - A X - K sat(S/Φ)) of §3.4.
 
@@ -116,7 +109,7 @@ def sm_command(t, meas, ref, cp, cs):
     μ = ÿ_d - λ1 dỹ/dt - k1 sat(s1/Φ1), ν likewise, which is how it is computed.
     """
     ey, eyd, ep, epd = tracking_errors(meas, ref)
-    s1 = eyd + cp[SM_LAM1] * ey
+    s1 = eyd + cp[SM_LAM1] * ey  # sliding surfaces s_i = dÑ_i/dt + λ_i Ñ_i (tildes lost in print)
     s2 = epd + cp[SM_LAM2] * ep
     use_sign = cp[SM_SWITCH] != 0.0
     mu = ref[2] - cp[SM_LAM1] * eyd - cp[SM_K1] * switching(s1, cp[SM_PHI1], use_sign)

@@ -236,11 +236,11 @@ def _integrate(wx, wz, bufs, command, state_rate, post_step, reference, cp, coef
         if not (np.isfinite(ey) and np.isfinite(ep) and np.isfinite(cmd_s)
                 and np.isfinite(cmd_b)):
             return STATUS_NONFINITE, t, n_saved
+        _accumulate(metrics, ey, ep, cmd_s, cmd_b, app_s, app_b, lim, t >= t_tail)
         if abs(ey) > limits[LIM_EY] or abs(ep) > limits[LIM_EPSI]:
             return STATUS_DIVERGED, t, n_saved
         if abs(cmd_s) > limits[LIM_CMD] or abs(cmd_b) > limits[LIM_CMD]:
             return STATUS_RUDDER, t, n_saved
-        _accumulate(metrics, ey, ep, cmd_s, cmd_b, app_s, app_b, lim, t >= t_tail)
         if save_every > 0 and i % save_every == 0:
             out_t[n_saved] = t
             for j in range(N_FIXED):

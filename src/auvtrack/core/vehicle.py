@@ -72,7 +72,8 @@ def crossflow_drag(v, r, drag_xi, drag_w):
     """d1, d2 of Eqs. (19)-(20) by quadrature along the hull.
 
     d1 = ρ/2 ∫ C_Dy h(ξ) (v+ξr)³/|v+ξr| dξ,  d2 = the same integrand times ξ.
-    ``drag_w`` holds (ρ/2) C_Dy h(ξ_q) times the quadrature weight at node ξ_q;
+    ``drag_w`` holds C_Dy h(ξ_q) times the quadrature weight at node ξ_q (normalized
+    units: ρ/2 is absorbed by the (ρ/2)L²U² force scale, see ``CrossflowDrag``);
     empty arrays give the seed's model (drag neglected, §3.1).
     """
     d1 = 0.0
