@@ -3,12 +3,15 @@
 The default run uses the computed-torque kernel only (one compilation); the other kernels,
 a process-based Dask cluster and the shipped specs are in the slow tests.
 """
+import importlib
 import json
 import math
 import signal
 import subprocess
 import sys
+import textwrap
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -215,11 +218,13 @@ def test_distributions_have_their_moments_and_bounds():
 
 
 def test_hydrodynamic_group_is_one_input_per_coefficient():
-    spec = from_data({"scenario": "seed-ct", "uncertain": {
-        "coefficients.hydrodynamic": {"dist": "normal", "rel_std": 0.1},
-        "coefficients.Y_v": {"dist": "uniform", "rel_low": 0, "rel_high": 0.1}}}, "x")
-    assert len(spec.uncertain) == 12
-    assert [u.dist for u in spec.uncertain if u.key == "coefficients.Y_v"][0].low < 0
+    for key in ("coefficients.Y_v", "vehicle.coefficients.Y_v"):  # overrides its group entry
+        spec = from_data({"scenario": "seed-ct", "uncertain": {
+            "coefficients.hydrodynamic": {"dist": "normal", "rel_std": 0.1},
+            key: {"dist": "uniform", "rel_low": 0, "rel_high": 0.1}}}, "x")
+        assert len(spec.uncertain) == 12
+        (y_v,) = [u for u in spec.uncertain if u.paths == ("vehicle.coefficients.Y_v",)]
+        assert y_v.key == key and y_v.dist.high == Coefficients().Y_v < 0
 
 
 # --- aggregate --------------------------------------------------------------------
@@ -381,9 +386,32 @@ def test_a_changed_spec_is_refused_on_resume(tmp_path, capsys):
      "run .*: vehicle.coefficients: u must be a positive number"),
     (("tail_max_error_y_L = 0.05", "tail_error = 0.05"), "unknown metric 'tail_error'"),
     (('scenario = "seed-ct-dist10"', 'scenario = "seed-ct"'), "has no disturbance to vary"),
+    # non-finite numbers (TOML has inf and nan)
+    (("series_interval_T = 0.5", "series_interval_T = inf"),
+     "series_interval_T must be a finite number >= 0 .*got inf"),
+    (("series_interval_T = 0.5", "series_interval_T = nan"), "series_interval_T must be a finite"),
+    (("low = 0.8, high = 1.2", "low = -inf, high = 1.2"), r"\] u: low must be a finite number"),
+    (("low = 0.2, high = 1.5", "low = 0.2, high = inf"), "t_start: high must be a finite number"),
+    (("mean = 30.0, std = 10.0", "mean = 30.0, std = 10.0, max = inf"),
+     "max must be a finite number, got inf .leave it out for no bound"),
+    (("mean = 30.0, std = 10.0", "mean = inf, std = 10.0"), "mean must be a finite number"),
+    (("low = 0.8, high = 1.2", "low = -1e308, high = 1e308"),
+     "low, high and high - low must be finite, got -1e.308, 1e.308, inf"),
+    # a choice's values are checked when the spec is read, whether drawn or not
+    (('values = ["bow", "stern", "both"]', 'values = ["bow", "stern", "up"], weights = [1, 1, 0]'),
+     r"disturbance.channel: values\[2\]: 'up' is not allowed"),
+    (('u = {dist = "uniform", low = 0.8, high = 1.2}', 'u = {dist = "choice", values = [1, "x"]}'),
+     r"\] u: values\[1\]: expected a number, got 'x'"),
+    (('u = {dist = "uniform", low = 0.8, high = 1.2}', 'u = {dist = "choice", values = [1, inf]}'),
+     r"\] u: values\[1\]: expected a finite number"),
+    (('"choice", values = ["bow", "stern", "both"]', '"uniform", low = 0, high = 1'),
+     "disturbance.channel: drawn value: 0.5 is not allowed"),
+    # two keys for one value
+    (("u = {", 'vehicle.coefficients.u = {dist = "uniform", low = 0.9, high = 1.1}\nu = {'),
+     r"\[uncertain\] u and vehicle.coefficients.u both set vehicle.coefficients.u"),
 ])
 def test_a_bad_spec_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, change, message):
-    assert change[0] in SPEC
+    assert SPEC.count(change[0]) == 1
     spec_file = write(tmp_path, SPEC.replace(*change))
     out = tmp_path / "o"
     code, stdout, err = cli(["montecarlo", spec_file, "--out", out], capsys)
@@ -391,6 +419,88 @@ def test_a_bad_spec_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, cha
     assert len(err.strip().splitlines()) == 1, err
     assert err.startswith("auvtrack: error: ") and __import__("re").search(message, err), err
     assert not out.exists()
+
+
+def test_a_spec_that_is_not_utf8_is_one_line_exit_2(tmp_path, capsys):
+    spec_file = tmp_path / "latin1.toml"
+    spec_file.write_bytes(SPEC.replace('name = "t"', 'name = "t\xe9"').encode("latin-1"))
+    out = tmp_path / "o"
+    code, stdout, err = cli(["montecarlo", spec_file, "--out", out], capsys)
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"auvtrack: error: {spec_file}: not UTF-8 text (byte 10)"), err
+    assert not out.exists()
+
+
+def _file_in_the_way(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep")
+    return blocker
+
+
+@pytest.mark.parametrize("argv", [
+    ["montecarlo", "{spec}", "--out", "{out}"],
+    ["montecarlo", "{spec}", "--out", "{out}", "--replay", "3"],
+    ["montecarlo", "{spec}", "--out", "{file}", "--replay", "3"],
+    ["sweep", "--scenario", "seed-ct", "--x", "controller.lambda=1,2", "--out", "{out}"],
+])
+def test_out_under_a_file_is_refused_before_computing(tmp_path, capsys, monkeypatch, argv):
+    blocker = _file_in_the_way(tmp_path)
+    spec_file = write(tmp_path, SPEC)
+
+    def no_compute(*a, **k):
+        raise AssertionError("computed before checking --out")
+
+    for module, name in ((campaign_run, "validate_draws"), (campaign_run, "replay"),
+                         (importlib.import_module("auvtrack.campaign.sweep"), "simulate_batch")):
+        monkeypatch.setattr(module, name, no_compute)
+    out = blocker / "sub"
+    code, stdout, err = cli([a.format(spec=spec_file, out=out, file=blocker) for a in argv],
+                            capsys)
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("auvtrack: error: --out ") and "is not a directory" in err, err
+    assert blocker.read_text() == "keep" and sorted(p.name for p in tmp_path.iterdir()) == \
+        ["file", "spec.toml"]
+
+
+def test_replay_writes_the_run_files_of_that_run(tmp_path, capsys):
+    spec_file = write(tmp_path, SPEC)
+    out = tmp_path / "o"
+    code, stdout, _ = cli(["montecarlo", spec_file, "--out", out, "--replay", "5"], capsys)
+    folder = out / "replay-5"
+    assert code == 0 and f"wrote {folder}/timeseries.csv" in stdout
+    assert sorted(p.name for p in folder.iterdir()) == ["figure.png", "metrics.json",
+                                                        "timeseries.csv"]
+    metrics = json.loads((folder / "metrics.json").read_text())
+    want = replay(load_spec(str(spec_file)), 5)
+    assert metrics["scenario"] == "t run 5"
+    assert metrics["rms_error_y_L"] == want.metrics["rms_error_y_L"]
+    assert (folder / "timeseries.csv").read_text().count("\n") == want.t.size + 1
+
+
+@pytest.mark.parametrize("x, y, both", [
+    ("u=0.9,1.1", "vehicle.coefficients.u=1,1.2", "vehicle.coefficients.u"),
+    ("omega=0.5,1", "reference.y.0.omega=1,2", "reference.y.0.omega"),
+    ("controller.lambda=3,4", "controller.lambda.0=1,2", "controller.lambda"),
+    ("disturbance.fraction=0,0.1", "disturbances.0.fraction=0.2,0.3", "disturbances.0.fraction"),
+])
+def test_sweep_axes_that_set_one_value_are_refused(tmp_path, capsys, x, y, both):
+    out = tmp_path / "s"
+    code, stdout, err = cli(["sweep", "--scenario", "seed-ct-dist10", "--x", x, "--y", y,
+                             "--out", out], capsys)
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1, err
+    assert err == f"auvtrack: error: --x {x.split('=')[0]} and --y {y.split('=')[0]} both set " \
+                  f"{both}\n"
+    assert not out.exists()
+
+
+def test_the_spec_docstring_example_is_a_valid_spec():
+    from auvtrack.campaign import spec as spec_module
+
+    block = spec_module.__doc__.split("::\n\n", 1)[1].split("\n\nKeys of", 1)[0]
+    spec = from_data(tomllib.loads(textwrap.dedent(block)), "docstring")
+    assert (spec.name, spec.runs, spec.chunk_runs, spec.save_every) == ("mc-ct", 1000, 250, 500)
+    assert len(spec.uncertain) == 14 and "disturbance.channel" in spec.input_names
+    assert spec.failure == (("tail_rms_error_y_L", 0.5),)
 
 
 def test_dask_local_cluster_gives_the_in_process_results(tmp_path):
@@ -481,17 +591,43 @@ class _Stream:
         pass
 
 
+class _Clock:
+    def __init__(self, t=1000.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
 def test_progress_bar_live_and_final_line():
-    s = _Stream(tty=True)
-    p = Progress(100, "mc", stream=s, interval_s=0.0, done=20)
-    p.advance(40)
-    assert "60/100 runs" in s.text and "ETA" in s.text and s.text.startswith("\r")
+    s, now = _Stream(tty=True), _Clock()
+    p = Progress(100, "mc", stream=s, interval_s=0.0, done=20, timer=now)
+    now.t += 8.0
+    p.advance(40)  # 40 new runs in 8 s: 5 runs/s (the 20 found done are not in the rate)
+    line = "mc [#################-----------] 60/100 runs  60%  5 runs/s  0:08 elapsed, ETA 0:08"
+    assert s.text.endswith("\r" + line + "\033[K") and s.text.startswith("\r")
+    now.t += 2.0
     p.close()
-    assert s.text.endswith("\n") and s.text.count("\n") == 1
-    assert "40 runs/s" not in s.text  # the 20 found done are not in the rate
-    quiet = _Stream(tty=False)
-    q = Progress(10, "sweep", stream=quiet)
-    q.advance(10)
-    q.close()
-    assert quiet.text.count("\n") == 1 and "10/10 runs 100%" in quiet.text and "done" in quiet.text
+    final = "mc [#################-----------] 60/100 runs  60%  4 runs/s  0:10 elapsed, ETA 0:10"
+    assert s.text.endswith("\r" + final + "\033[K\n")
+    assert s.text.count("\n") == 1
+    quiet, now = _Stream(tty=False), _Clock()
+    with Progress(10, "sweep", stream=quiet, timer=now) as q:
+        now.t += 4.0
+        q.advance(10)
+    assert quiet.text == f"sweep [{'#' * 28}] 10/10 runs 100%  2 runs/s  0:04 elapsed, done\n"
     assert clock(3725) == "1:02:05" and clock(65) == "1:05"
+
+
+def test_progress_as_context_ends_the_line_on_interrupt_and_error():
+    s = _Stream(tty=False)
+    with pytest.raises(KeyboardInterrupt):
+        with Progress(10, "mc", stream=s, timer=_Clock()) as p:
+            p.advance(3)
+            raise KeyboardInterrupt
+    assert s.text.endswith("3/10 runs  30%  0 runs/s  0:00 elapsed, ETA ? (interrupted)\n")
+    live = _Stream(tty=True)
+    with pytest.raises(ValueError):
+        with Progress(10, "mc", stream=live, timer=_Clock()):
+            raise ValueError("boom")
+    assert live.text.endswith("\033[K\n") and "(interrupted)" not in live.text

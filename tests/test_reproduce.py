@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from auvtrack import cli
-from auvtrack.reproduce import comparison, table1, table2
+from auvtrack.reproduce import comparison, part_table1, runs, table1, table2
 from auvtrack.reproduce.bisection import bisect_level, dyadic_depth, halvings_for
+from auvtrack.reproduce.progress import QUIET
 from auvtrack.reproduce.inverse import (SteadyState, on_trajectory_initial, table2_reference,
                                         trajectory_motion, trajectory_rudders_deg)
 from auvtrack.reproduce.report import (Figure, Paragraph, Section, Table, render_html,
@@ -193,6 +194,37 @@ def test_reading_builds_the_disturbance_and_the_builtins_follow_it():
                 assert dataclasses.replace(dist, max_input_deg=undisturbed) == expect
 
 
+def test_table1_section_counts_follow_the_options():
+    """λ = 7 has no seed verdict and there is no grid: the texts say so, with real counts."""
+    opts = table1.Table1Options(lambdas=(4.0, 5.0, 7.0), fractions=(0.1,), grid=False)
+    sec = part_table1.run(opts, QUIET)
+    text = " ".join(b.text for b in sec.blocks if isinstance(b, Paragraph))
+    assert "Under it **2 of 2** verdicts match the seed" in text
+    assert "(3) it matches 2/2 of the seed's verdicts (the sensitivity grid was not run)" in text
+    assert "The primary reading reproduces the whole table (no sensitivity grid was run)." in text
+    assert "/12" not in text and "No reading of the grid" not in text
+    assert set(sec.files) == {"table1.csv"}
+
+
+def test_grid_texts_count_the_cells_of_the_options():
+    def cells(pattern):
+        return tuple(table1.Cell(float(lam), 0.1, "stable" if ch == "S" else "singular", 30.0,
+                                 (-1.0, 1.0), (-1.0, 1.0)) for lam, ch in zip((3, 4, 9), pattern))
+
+    opts = table1.Table1Options(lambdas=(3.0, 4.0, 9.0), fractions=(0.1,))
+    grid = (table1.GridRow(opts.reading, cells("USS")),
+            table1.GridRow(table1.LEGACY_READING, cells("SSS")))
+    assert [(g.matches, g.compared) for g in grid] == [(2, 2), (1, 2)]
+    head, conclusions, table = part_table1.grid_blocks(cells("USS"), grid, opts)
+    assert {r[1:] for r in conclusions.rows} == {("not checked", "not checked")}  # needs λ 1-6
+    assert "Best match: bow -, t 10-20, basis run (2/2)" in head.text
+    assert "2 readings (1 channels × 1 timings × 2 signs × 2 bases" in head.text
+    assert table.header[1] == "10 %: λ = 3, 4, 9" and table.rows[1][1:] == ("SSS", "1/2")
+    assert table.caption.endswith("the seed's Table 1 is US?")
+    theory = part_table1.theory_paragraph(cells("USS"), grid).text
+    assert theory.startswith("Some reading of the grid reproduces the whole table.")
+
+
 def test_conclusion_counts_on_a_made_up_grid():
     def cells(pattern10, pattern20):
         out = []
@@ -273,11 +305,26 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args
     assert not out.exists()
 
 
-def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+@pytest.mark.parametrize("sub", ["", "sub"])
+def test_out_that_is_or_is_under_a_file_is_refused_before_computing(tmp_path, capsys, sub):
     f = tmp_path / "file"
     f.write_text("keep")
-    code, _, err = _main(["reproduce", "--out", str(f), "--only", "table2"], capsys)
-    assert code == 2 and "not a directory" in err and f.read_text() == "keep"
+    out = f / sub if sub else f
+    code, stdout, err = _main(["reproduce", "--out", str(out), "--only", "table2"], capsys)
+    assert code == 2 and not stdout and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"auvtrack: error: --out {out}: ") and "not a directory" in err
+    assert "table2: started" not in err  # refused before the first run
+    assert f.read_text() == "keep" and [p.name for p in tmp_path.iterdir()] == ["file"]
+
+
+def test_max_rudder_of_the_saved_series_is_the_metric():
+    sc = runs.with_settings(load_scenario("seed-ct"), t_final=3.0, save_every=1)
+    res = simulate(sc)
+    a = runs.max_rudder_cmd_deg(res)
+    tab = res.table()
+    assert a.shape == res.t.shape
+    assert a.max() == res.metrics["max_abs_rudder_cmd_deg"]  # every step saved: the metric
+    assert np.all(a >= np.abs(tab["delta_b_cmd_deg"])) and np.all(a >= np.abs(tab["delta_s_cmd_deg"]))
 
 
 def test_reproduce_tables_writes_report_csv_and_progress(tmp_path, capsys):

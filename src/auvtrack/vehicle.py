@@ -6,6 +6,7 @@ Rudder angles enter the equations in degrees (README "Units" gives the evidence)
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,6 +15,7 @@ from .config import check, positive
 from .core import vehicle as core
 
 COEFFICIENT_NAMES = core.COEFF_NAMES
+MAX_SPEED = 1e3  # normalized forward speed; far beyond any physical vehicle, keeps u² finite
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,11 @@ class Coefficients:
     u: float = 1.0
 
     def __post_init__(self):
+        for name in COEFFICIENT_NAMES:
+            check(math.isfinite(getattr(self, name)), f"{name} must be finite")
         positive("u", self.u)
+        check(self.u <= MAX_SPEED, f"u = {self.u:g} exceeds {MAX_SPEED:g} (normalized: 1 is the "
+              "design speed)")
         m11, m12, m21, m22 = core.mass_matrix(self.as_array())
         check(m11 > 0 and m11 * m22 - m12 * m21 > 0,
               "the mass matrix of Eqs. (19)-(20) must be positive definite")

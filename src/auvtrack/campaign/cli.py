@@ -81,21 +81,15 @@ def _print_aggregate(a: dict, out: Path, result) -> None:
 
 
 def cmd_montecarlo(args) -> int:
-    from ..plotting import run_figure
     from .run import replay, run_campaign
     from .spec import load_spec
 
     spec = load_spec(args.spec, runs=args.runs, seed=args.seed, chunk_runs=args.chunk_runs)
-    out = args.out or Path(f"{spec.name}-results")
+    out = cli.output_dir(args.out or Path(f"{spec.name}-results"))
     if args.replay is not None:
-        result = replay(spec, args.replay)
-        folder = out / f"replay-{args.replay}"
-        io.atomic_write_text(folder / "timeseries.csv", io.csv_text(result.table()))
-        io.atomic_write_text(folder / "metrics.json",
-                             io.to_json({"campaign": spec.name, "run": args.replay,
-                                         **result.metrics}))
-        io.atomic_write_bytes(folder / "figure.png",
-                              run_figure(result, f"{spec.name} run {args.replay}"))
+        folder = cli.output_dir(out / f"replay-{args.replay}")
+        result = replay(spec, args.replay)  # its scenario is named "NAME run RUN"
+        cli.write_run_files(folder, result)
         print(f"{spec.name} run {args.replay}: {result.verdict} ({result.metrics['reason']}); "
               f"wrote {folder}/timeseries.csv, metrics.json, figure.png")
         return 0
@@ -143,9 +137,7 @@ def cmd_sweep(args) -> int:
     axes = [parse_axis(args.x, base, "--x")]
     if args.y:
         axes.append(parse_axis(args.y, base, "--y"))
-    out = args.out or Path(f"sweep-{base.name}")
-    if out.exists() and not out.is_dir():
-        raise cli.UsageError(f"--out {out}: exists and is not a directory")
+    out = cli.output_dir(args.out or Path(f"sweep-{base.name}"))
     try:
         ds = sweep(base, axes, workers=args.workers, progress=args.progress)
     except KeyboardInterrupt:

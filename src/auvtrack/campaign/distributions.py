@@ -14,6 +14,8 @@ Spec tables (values in the units of the quantity):
   (base·(1 + U(a, b)));
 * ``{dist = "loguniform", low = A, high = B}`` (0 < A < B);
 * ``{dist = "choice", values = [...], weights = [...]}`` (weights optional).
+
+Every number must be finite (an infinite bound would draw inf or NaN).
 """
 from __future__ import annotations
 
@@ -98,10 +100,20 @@ ALLOWED = {
 
 
 def _number(table: dict, name: str, where: str) -> float:
+    """A finite number: an infinite bound or mean would draw inf or NaN (a normal without a
+    bound: leave ``min``/``max`` out)."""
     v = table[name]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-        raise ConfigError(f"{where}: {name} must be a number, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        hint = " (leave it out for no bound)" if name in ("min", "max") else ""
+        raise ConfigError(f"{where}: {name} must be a finite number, got {v!r}{hint}")
     return float(v)
+
+
+def _finite(values: tuple[float, ...], what: str, where: str) -> None:
+    """Bounds computed from finite inputs that still overflow (base · (1 + 1e308))."""
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{where}: {what} must be finite, got "
+                          f"{', '.join(repr(v) for v in values)}")
 
 
 def _need(table: dict, names: tuple[str, ...], where: str, form: str) -> list[float]:
@@ -129,7 +141,8 @@ def _normal(t: dict, base, where: str) -> Normal:
     low = _number(t, "min", where) if "min" in t else -math.inf
     high = _number(t, "max", where) if "max" in t else math.inf
     if not (std >= 0 and math.isfinite(std)):
-        raise ConfigError(f"{where}: the standard deviation must be a non-negative number")
+        raise ConfigError(f"{where}: the standard deviation must be a finite number >= 0, "
+                          f"got {std!r}")
     if not (low < high and low <= mean + 8 * std and high >= mean - 8 * std):
         raise ConfigError(f"{where}: min/max leave (almost) no probability")
     return Normal(mean, std, low, high)
@@ -148,6 +161,7 @@ def _uniform(t: dict, base, where: str) -> Uniform:
         low, high = _need(t, ("low", "high"), where, "uniform needs low and high")
         if low > high:
             raise ConfigError(f"{where}: need low <= high")
+    _finite((low, high, high - low), "low, high and high - low", where)
     return Uniform(low, high)
 
 
@@ -164,10 +178,11 @@ def _choice(t: dict, base, where: str) -> Choice:
         raise ConfigError(f"{where}: choice needs a non-empty list 'values'")
     weights = t.get("weights", [1.0] * len(values))
     if (not isinstance(weights, list) or len(weights) != len(values)
-            or not all(isinstance(w, (int, float)) and not isinstance(w, bool) and w >= 0
-                       for w in weights) or sum(weights) <= 0):
-        raise ConfigError(f"{where}: weights must be {len(values)} non-negative numbers, "
-                          "not all zero")
+            or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
+                       and math.isfinite(w) and w >= 0 for w in weights)
+            or not 0 < sum(weights) < math.inf):
+        raise ConfigError(f"{where}: weights must be {len(values)} finite non-negative "
+                          "numbers, not all zero")
     return Choice(tuple(values), tuple(float(w) for w in weights))
 
 

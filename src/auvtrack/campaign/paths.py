@@ -51,14 +51,26 @@ def targets(base: Scenario, key: str, where: str) -> tuple[str, ...]:
                  for i in range(len(getattr(ref, ch))))
 
 
+def overlap(a: tuple[str, ...], b: tuple[str, ...]) -> str | None:
+    """A full path that both sets of targets write (one equal to, or inside, the other)."""
+    for p in a:
+        for q in b:
+            if p == q or q.startswith(p + "."):
+                return p
+            if p.startswith(q + "."):
+                return q
+    return None
+
+
 @functools.lru_cache(maxsize=None)
-def _fields(cls) -> dict[str, tuple[str, Any]]:
-    """TOML key → (attribute name, type hint) for a dataclass."""
+def _fields(cls) -> dict[str, tuple[str, Any, bool]]:
+    """TOML key → (attribute name, type hint, inf allowed) for a dataclass."""
     hints = get_type_hints(cls)
-    return {key_of(f): (f.name, hints[f.name]) for f in dataclasses.fields(cls) if f.init}
+    return {key_of(f): (f.name, hints[f.name], bool(f.metadata.get("inf", False)))
+            for f in dataclasses.fields(cls) if f.init}
 
 
-def _field(obj, part: str, where: str) -> tuple[str, Any]:
+def _field(obj, part: str, where: str) -> tuple[str, Any, bool]:
     fields = _fields(type(obj))
     if part not in fields:
         raise ConfigError(f"{where}: unknown key {part!r} (allowed: {', '.join(sorted(fields))})")
@@ -85,6 +97,20 @@ def get_value(obj, path: str, where: str = ""):
     return node
 
 
+def check_value(base, path: str, value, where: str) -> None:
+    """Convert ``value`` as the type of the field at ``path`` (a full path) would be, e.g.
+    a choice's listed value before any run is drawn (its ranges are checked per run)."""
+    node, hint, allow_inf = base, None, False
+    for part in path.split("."):
+        if isinstance(node, tuple):
+            i = _index(node, part, f"{where}: {path}")
+            node, hint = node[i], _element_hint(hint, i)
+        else:
+            name, hint, allow_inf = _field(node, part, f"{where}: {path}")
+            node = getattr(node, name)
+    convert(hint, value, where, allow_inf)
+
+
 def _tree(changes: dict[str, Any]) -> dict:
     """{"a.b.c": v} → {"a": {"b": {"c": v}}}."""
     tree: dict = {}
@@ -102,15 +128,16 @@ def _element_hint(hint, i: int):
     return args[0] if len(args) == 2 and args[1] is Ellipsis else args[i]
 
 
-def _apply_node(current, hint, sub, where: str):
+def _apply_node(current, hint, sub, where: str, allow_inf: bool = False):
     """``current`` with the changes of ``sub`` (a subtree, or a leaf value)."""
     if not isinstance(sub, dict):
-        return convert(hint, sub, where)
+        return convert(hint, sub, where, allow_inf)
     if isinstance(current, tuple):
         items = list(current)
         for part, child in sub.items():
             i = _index(current, part, where)
-            items[i] = _apply_node(current[i], _element_hint(hint, i), child, f"{where}.{part}")
+            items[i] = _apply_node(current[i], _element_hint(hint, i), child, f"{where}.{part}",
+                                   allow_inf)
         return tuple(items)
     if dataclasses.is_dataclass(current):
         return _apply_dataclass(current, sub, where)
@@ -121,8 +148,8 @@ def _apply_dataclass(obj, tree: dict, where: str):
     kwargs = {}
     for part, sub in tree.items():
         here = f"{where}.{part}" if where else part
-        name, hint = _field(obj, part, here)
-        kwargs[name] = _apply_node(getattr(obj, name), hint, sub, here)
+        name, hint, allow_inf = _field(obj, part, here)
+        kwargs[name] = _apply_node(getattr(obj, name), hint, sub, here, allow_inf)
     try:
         return dataclasses.replace(obj, **kwargs)
     except ConfigError:

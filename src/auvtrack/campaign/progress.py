@@ -1,5 +1,15 @@
 """A progress bar with rate and ETA on stderr: redrawn in place on a terminal (at most
-every ``interval_s``), a single final line otherwise (logs, CI)."""
+every ``interval_s``), a single final line otherwise (logs, CI).
+
+Used as a context manager around the work::
+
+    with Progress(total, "sweep") as bar:
+        for piece in work:
+            bar.advance(len(piece))
+
+it ends with the final line, with "(interrupted)" on Ctrl-C, and without a line on an
+error (whose message follows on its own line).
+"""
 from __future__ import annotations
 
 import sys
@@ -17,29 +27,32 @@ def clock(seconds: float) -> str:
 
 
 class Progress:
-    """``advance(n)`` after each piece of work; ``close()`` prints the final line.
+    """``advance(n)`` after each piece of work; ``close()`` (or leaving the ``with``
+    block) prints the final line.
 
     ``done`` counts work found already done (resumed): it fills the bar but is left out of
-    the rate, so the ETA is that of the remaining work.
+    the rate, so the ETA is that of the remaining work. ``timer``: seconds (monotonic).
     """
 
     WIDTH = 28
 
     def __init__(self, total: int, label: str, unit: str = "runs", done: int = 0,
-                 stream=None, live: bool | None = None, interval_s: float = 0.25):
+                 stream=None, live: bool | None = None, interval_s: float = 0.25,
+                 timer=time.perf_counter):
         self.total, self.label, self.unit = total, label, unit
         self.done = self.start_done = done
         self.stream = stream if stream is not None else sys.stderr
         self.live = self.stream.isatty() if live is None else live
         self.interval_s = interval_s
-        self.t0 = time.perf_counter()
+        self.timer = timer
+        self.t0 = timer()
         self.last_draw = -1e9
         self.closed = False
         if self.live:
             self._draw()
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.t0
+        return self.timer() - self.t0
 
     def line(self) -> str:
         frac = self.done / self.total if self.total else 1.0
@@ -56,13 +69,25 @@ class Progress:
     def _draw(self):
         self.stream.write("\r" + self.line() + "\033[K")
         self.stream.flush()
-        self.last_draw = time.perf_counter()
+        self.last_draw = self.timer()
 
     def advance(self, n: int) -> None:
         self.done += n
-        if self.live and (time.perf_counter() - self.last_draw >= self.interval_s
+        if self.live and (self.timer() - self.last_draw >= self.interval_s
                           or self.done >= self.total):
             self._draw()
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        if kind is None:
+            self.close()
+        elif issubclass(kind, KeyboardInterrupt):
+            self.close("(interrupted)")
+        else:
+            self.abandon()
+        return False
 
     def abandon(self) -> None:
         """Stop without a final line (an error follows); ends a live line."""

@@ -6,6 +6,7 @@ same :func:`~auvtrack.campaign.chunks.compute_chunk`.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -125,9 +126,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
     ``task_threads`` threads (``workers`` is then the LocalCluster's process count).
     ``progress``: True/False, or None for a bar only on a terminal (a final line always).
     """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory")
+    out = io.check_output_dir(out)  # ValueError (one line) before any computing
     if scheduler is None:
         thread_count(workers)
     with warnings.catch_warnings():
@@ -142,28 +141,20 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
         io.atomic_write_text(out / "spec.json", io.to_json(
             {"spec_hash": spec.hash, "code_fingerprint": code, "label": spec.label,
              "runs": spec.runs, "chunk_runs": spec.chunk_runs, "spec": spec.data}))
-        bar = Progress(spec.runs, f"{spec.name}", done=sum(b - a for a, b in done),
-                       stream=stream, live=progress)
+        with Progress(spec.runs, f"{spec.name}", done=sum(b - a for a, b in done),
+                      stream=stream, live=progress) as bar:
 
-        def on_chunk(start, stop, ds):
-            if ds.attrs.get("code_fingerprint") != code:
-                raise ConfigError("a worker runs other auvtrack code (fingerprint "
-                                  f"{ds.attrs.get('code_fingerprint')}, here {code})")
-            store.write_netcdf(store.chunk_path(out, start, stop), ds)
-            bar.advance(stop - start)
+            def on_chunk(start, stop, ds):
+                if ds.attrs.get("code_fingerprint") != code:
+                    raise ConfigError("a worker runs other auvtrack code (fingerprint "
+                                      f"{ds.attrs.get('code_fingerprint')}, here {code})")
+                store.write_netcdf(store.chunk_path(out, start, stop), ds)
+                bar.advance(stop - start)
 
-        try:
             if scheduler is None:
                 _in_process(spec, todo, workers, on_chunk)
             else:
                 _on_dask(spec, todo, scheduler, workers, task_threads, on_chunk)
-        except KeyboardInterrupt:
-            bar.close("(interrupted)")
-            raise
-        except BaseException:
-            bar.abandon()
-            raise
-        bar.close()
         results = combine(spec, out)
         aggregate = write_outputs(spec, out, results)
     return CampaignResult(out, results, aggregate, len(todo), len(done))
@@ -221,12 +212,13 @@ def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset) -> dict:
 
 
 def replay(spec: CampaignSpec, run: int, save_every: int | None = None):
-    """Run ``run`` of the campaign again, with its full time series (a ``Result``)."""
+    """Run ``run`` of the campaign again, with its full time series (a ``Result`` whose
+    scenario is named "NAME run RUN")."""
     from .batch import simulate_batch
 
     if not 0 <= run < spec.runs:
         raise ConfigError(f"--replay {run}: the campaign has runs 0 .. {spec.runs - 1}")
-    sc = spec.scenarios(np.array([run]))[0]
+    sc = dataclasses.replace(spec.scenarios(np.array([run]))[0], name=f"{spec.name} run {run}")
     se = (sc.settings.save_every or 10) if save_every is None else save_every
     return simulate_batch([sc], save_every=se, run_ids=[run]).result(0)
 

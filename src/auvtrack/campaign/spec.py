@@ -4,7 +4,7 @@
 
     name = "mc-ct"
     description = "computed torque under 10 % coefficient uncertainty"
-    scenario = "seed-ct"            # built-in name, a scenario file (relative to this
+    scenario = "seed-ct-dist10"     # built-in name, a scenario file (relative to this
                                     # spec), or an inline [scenario] table
     set = ["settings.t_final=20"]   # overrides of the base scenario, as --set
     runs = 1000
@@ -20,8 +20,11 @@
     u = { dist = "uniform", low = 0.8, high = 1.2 }
     disturbance.channel = { dist = "choice", values = ["bow", "stern", "both"] }
 
-Keys of [uncertain] are scenario paths (see ``paths``). The sensor-noise stream of run i
-is (seed, i), and every random input of run i depends only on (seed, key, i).
+Keys of [uncertain] are scenario paths (see ``paths``); two keys may not set the same
+value (``u`` and ``vehicle.coefficients.u``), except that a key overrides its group. A
+choice's values are checked against the quantity's type when the spec is read. The
+sensor-noise stream of run i is (seed, i), and every random input of run i depends only
+on (seed, key, i).
 """
 from __future__ import annotations
 
@@ -41,7 +44,8 @@ import numpy as np
 from ..config import ConfigError
 from ..core import sim as core
 from ..disturbances import HYDRODYNAMIC
-from ..scenarios import apply_override, from_mapping, parse_override, read_source
+from ..scenarios import (apply_override, from_mapping, parse_override, read_source,
+                         read_text)
 from ..simulate import Scenario, Settings, metrics_from
 from . import distributions, paths
 
@@ -198,12 +202,14 @@ def _uncertain(table, base: Scenario, label: str) -> tuple[Uncertain, ...]:
     if not isinstance(table, dict):
         raise ConfigError(f"{label}: [uncertain] must be a table of distributions")
     flat = _flatten(table)
+    explicit = {paths.canonical(k) for k in flat if k not in GROUPS}
     expanded: dict[str, Any] = {}
     for key, dist in flat.items():  # groups first: an explicit key overrides its group
         for k in GROUPS.get(key, ()):
-            expanded[k] = dist
+            if paths.canonical(k) not in explicit:
+                expanded[k] = dist
     expanded.update({k: v for k, v in flat.items() if k not in GROUPS})
-    out = []
+    out: list[Uncertain] = []
     for key, table in sorted(expanded.items()):  # one order, however the spec is written
         where = f"{label}: [uncertain] {key}"
         full = paths.canonical(key)
@@ -213,10 +219,27 @@ def _uncertain(table, base: Scenario, label: str) -> tuple[Uncertain, ...]:
             raise ConfigError(f"{where}: the base scenario has no disturbance to vary (give "
                               "it one, e.g. scenario = \"seed-ct-dist10\")")
         targets = paths.targets(base, key, where)
+        for other in out:
+            both = paths.overlap(other.paths, targets)
+            if both:
+                raise ConfigError(f"{label}: [uncertain] {other.key} and {key} both set {both}")
         base_value = paths.get_value(base, targets[0], where)
         dist = distributions.parse(table, base_value, where)
+        _check_values(base, targets, dist, where)
         out.append(Uncertain(key, targets, dist))
     return tuple(out)
+
+
+def _check_values(base: Scenario, targets: tuple[str, ...], dist, where: str) -> None:
+    """Every value a choice lists (a number for the other distributions) is of the type of
+    the quantity: refused when the spec is read, not when some run draws it."""
+    if isinstance(dist, distributions.Choice):
+        values = [(v, f"{where}: values[{i}]") for i, v in enumerate(dist.values)]
+    else:
+        values = [(float(dist.sample(np.array([0.5]))[0]), f"{where}: drawn value")]
+    for value, here in values:
+        for p in targets:
+            paths.check_value(base, p, value, here)
 
 
 def _failure(table, label: str) -> tuple[tuple[str, float], ...]:
@@ -261,8 +284,10 @@ def from_data(data: dict, label: str, runs: int | None = None,
     chunk = _integer({"chunk_runs": chunk_runs} if chunk_runs is not None else data,
                      "chunk_runs", DEFAULT_CHUNK_RUNS, 1, label)
     interval = data.get("series_interval_T", 0.0)
-    if isinstance(interval, bool) or not isinstance(interval, (int, float)):
-        raise ConfigError(f"{label}: series_interval_T must be a number (T)")
+    if isinstance(interval, bool) or not isinstance(interval, (int, float)) \
+            or not math.isfinite(interval) or interval < 0:
+        raise ConfigError(f"{label}: series_interval_T must be a finite number >= 0 (T; 0: "
+                          f"no time series), got {interval!r}")
     base = from_mapping(copy.deepcopy(mapping), f"{label}: scenario")
     base = paths.apply(base, {"noise.seed": seed}, label)
     uncertain = _uncertain(data.get("uncertain", {}), base, label)
@@ -288,7 +313,7 @@ def load_spec(source: str, runs: int | None = None, seed: int | None = None,
         raise ConfigError(f"{source}: no such campaign spec (shipped: "
                           f"{', '.join(shipped_names())})")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: invalid TOML: {e}") from None
     if seed is not None:

@@ -18,15 +18,14 @@ import contextlib
 import fcntl
 import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .. import io
 from ..config import ConfigError
 from .chunks import FORMAT
-
 
 
 def _engine() -> str:
@@ -47,36 +46,9 @@ def chunk_path(out: Path, start: int, stop: int) -> Path:
     return Path(out) / CHUNK_DIR / f"runs-{start:07d}-{stop:07d}.nc"
 
 
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def write_netcdf(path: Path, ds: xr.Dataset) -> None:
     """Write ``ds`` to ``path`` atomically (never a truncated file at ``path``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine=ENGINE)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    io.atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine=ENGINE))
 
 
 def read_netcdf(path: Path) -> xr.Dataset:

@@ -62,6 +62,15 @@ def parse_axis(text: str, base: Scenario, option: str) -> Axis:
     return Axis(key, targets, np.asarray(values, float))
 
 
+def check_disjoint(x: Axis, y: Axis, names: tuple[str, str] = ("--x", "--y")) -> None:
+    """Refuse two axes that set the same scenario value (``u`` and
+    ``vehicle.coefficients.u``, ``omega`` and ``reference.y.0.omega``, ``controller.lambda``
+    and ``controller.lambda.0``): one would silently overwrite the other."""
+    overlap = paths.overlap(x.targets, y.targets)
+    if overlap:
+        raise ConfigError(f"{names[0]} {x.key} and {names[1]} {y.key} both set {overlap}")
+
+
 def grid_scenarios(base: Scenario, axes: list[Axis]) -> list[Scenario]:
     """One scenario per grid point, the last axis varying fastest."""
     grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
@@ -80,28 +89,20 @@ def sweep(base: Scenario, axes: list[Axis], workers: int | None = None,
     """Simulate the grid; a Dataset with one dimension per axis (named by its key)."""
     if not 1 <= len(axes) <= 2:
         raise ConfigError("a sweep needs one or two axes (--x, --y)")
-    if len(axes) == 2 and axes[0].key == axes[1].key:
-        raise ConfigError(f"--x and --y are the same quantity {axes[0].key!r}")
+    if len(axes) == 2:
+        check_disjoint(axes[0], axes[1])
     shape = tuple(a.values.size for a in axes)
     if int(np.prod(shape)) > MAX_POINTS:
         raise ConfigError(f"the grid has {int(np.prod(shape)):,} points (at most {MAX_POINTS:,})")
     scenarios = grid_scenarios(base, axes)
-    bar = Progress(len(scenarios), "sweep", unit="runs", stream=stream, live=progress)
     metrics, status = [], []
     thread_count(workers)
-    try:
+    with Progress(len(scenarios), "sweep", unit="runs", stream=stream, live=progress) as bar:
         for s in range(0, len(scenarios), block):
             batch = simulate_batch(scenarios[s:s + block], workers=workers)
             metrics.extend(batch.metrics)
             status.extend(batch.status)
             bar.advance(len(batch))
-    except KeyboardInterrupt:
-        bar.close("(interrupted)")
-        raise
-    except BaseException:
-        bar.abandon()
-        raise
-    bar.close()
     dims = tuple(a.key for a in axes)
     verdict = np.array([m["verdict"] for m in metrics], dtype=str).reshape(shape)
     data = {"verdict": (dims, verdict),

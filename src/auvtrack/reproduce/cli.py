@@ -5,7 +5,7 @@ import dataclasses
 import math
 from pathlib import Path
 
-from ..cli import UsageError, register
+from ..cli import UsageError, output_dir, register
 
 # The parts of ``pipeline.PARTS`` (kept here so that loading the CLI imports nothing heavy).
 PART_NAMES = ("table1", "table2", "saturation", "figures", "comparison")
@@ -84,8 +84,7 @@ def run(args) -> int:
 
     only = parse_only(args.only)
     options = build_options(args)
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out}: exists and is not a directory")
+    output_dir(args.out)  # before any computing
     progress = Progress(enabled=not args.quiet)
     files = reproduce(args.out, only, options, progress)
     progress.note(f"wrote {len(files)} files into {args.out}")

@@ -87,8 +87,7 @@ def time_over_limit_T(res, limit_deg: float) -> float:
     """Time the commanded rudders spend beyond the limit (from the saved series)."""
     if res.t.size < 2:
         return 0.0
-    tab = res.table()
-    over = np.maximum(np.abs(tab["delta_s_cmd_deg"]), np.abs(tab["delta_b_cmd_deg"])) > limit_deg
+    over = runs.max_rudder_cmd_deg(res) > limit_deg
     return float(np.count_nonzero(over[:-1]) * (res.t[1] - res.t[0]))
 
 

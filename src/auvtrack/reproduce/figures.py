@@ -16,9 +16,8 @@ import numpy as np
 from .. import io
 from . import runs
 from .progress import QUIET, Progress
+from .seed import RUDDER_LIMIT_DEG
 from .table1 import PRIMARY_READING, DisturbanceReading
-
-LIMIT_DEG = 30.0
 
 
 @dataclass(frozen=True)
@@ -67,7 +66,7 @@ def _panel(ax, results: dict, key: str, title: str):
         ax.plot(res.t, res.column(col), lw=1.1, label=f"{name} ({res.verdict})")
     if key == "delta_b":
         for s in (1, -1):
-            ax.axhline(s * LIMIT_DEG, color="grey", ls=":", lw=0.8)
+            ax.axhline(s * RUDDER_LIMIT_DEG, color="grey", ls=":", lw=0.8)
     ax.set_title(f"{title} {label}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")

@@ -4,14 +4,25 @@ from __future__ import annotations
 from .. import io
 from .progress import Progress
 from .report import Assumption, Paragraph, Section, Table, fmt
-from .seed import SEED_TABLE1, seed_table1_row
-from .table1 import (GridRow, Table1Options, conclusion_counts, run_grid, run_table,
+from .seed import SEED_FRACTIONS, seed_table1_row
+from .table1 import (GridRow, Table1Options, compared, conclusion_counts, run_grid, run_table,
                      sensitivity_grid, undisturbed_max_deg, variants_agree)
 
 
+def seed_pattern(fraction: float, lambdas) -> str:
+    """The seed's verdicts at ``fraction`` for ``lambdas`` (S, U; ? where it has none)."""
+    out = ""
+    for lam in lambdas:
+        row = seed_table1_row(lam)
+        if row is None or round(fraction, 6) not in SEED_FRACTIONS:
+            out += "?"
+        else:
+            out += "S" if row.stable(fraction) else "U"
+    return out
 
-def seed_pattern(fraction: float) -> str:
-    return "".join("S" if r.stable(fraction) else "U" for r in SEED_TABLE1)
+
+def _lambdas_text(lambdas) -> str:
+    return ", ".join(f"{lam:g}" for lam in lambdas)
 
 
 def _seed_text(lam: float, fraction: float) -> str:
@@ -58,13 +69,15 @@ def table1_csv(cells, basis: dict) -> str:
     return io.csv_rows_text(rows)
 
 
-def grid_table(grid) -> Table:
-    rows = tuple((g.reading.label, g.pattern(0.1), g.pattern(0.2), f"{g.matches}/{len(g.cells)}")
-                 for g in grid)
-    return Table(("reading (channel, sign, timing, basis)", "10 %: λ = 1…6", "20 %: λ = 1…6",
+def grid_table(grid, opts: Table1Options) -> Table:
+    rows = tuple((g.reading.label, *(g.pattern(f) for f in opts.fractions),
+                  f"{g.matches}/{g.compared}") for g in grid)
+    lams = _lambdas_text(opts.lambdas)
+    return Table(("reading (channel, sign, timing, basis)",
+                  *(f"{100 * f:.0f} %: λ = {lams}" for f in opts.fractions),
                   "verdicts matching the seed"), rows,
                  "Sensitivity grid (S stable, U unstable); the seed's Table 1 is "
-                 f"{seed_pattern(0.1)} / {seed_pattern(0.2)}")
+                 + " / ".join(seed_pattern(f, opts.lambdas) for f in opts.fractions))
 
 
 def grid_csv(grid) -> str:
@@ -81,7 +94,8 @@ def grid_csv(grid) -> str:
 
 
 def conclusions_table(grid) -> Table:
-    rows = tuple((text, f"{a}/{na}", f"{b}/{nb}") for text, a, na, b, nb in conclusion_counts(grid))
+    rows = tuple((text, f"{a}/{na}" if na else "not checked", f"{b}/{nb}" if nb else "not checked")
+                 for text, a, na, b, nb in conclusion_counts(grid))
     return Table(("seed's conclusion from Table 1", "holds: basis 30° limit",
                   "holds: basis run max"),
                  rows, "How many readings of the grid keep each conclusion")
@@ -156,6 +170,18 @@ def assumptions(opts: Table1Options, basis: dict, grid) -> tuple[Assumption, ...
     )
 
 
+def _match_text(cells, grid, opts: Table1Options) -> str:
+    """Point (3) of :func:`why_paragraph`: how the reading fares, against the grid if run."""
+    if not grid:
+        return (f"it matches {sum(1 for c in cells if c.matches_seed)}/{compared(cells)} "
+                "of the seed's verdicts (the sensitivity grid was not run)")
+    own = next((g for g in grid if g.reading == opts.reading), None)
+    top = max(grid, key=lambda g: g.matches)
+    mine = f"{own.matches}/{own.compared}" if own else "- (it is not in the grid)"
+    return f"among the grid below it matches {mine} verdicts (best in the grid: " \
+           f"{top.matches}/{top.compared})"
+
+
 def why_paragraph(cells, grid, opts: Table1Options) -> Paragraph:
     sign = "negative" if opts.reading.sign < 0 else "positive"
     return Paragraph(
@@ -163,9 +189,7 @@ def why_paragraph(cells, grid, opts: Table1Options) -> Paragraph:
         "disturbance most plausibly enters the bow rudder; (2) Table 1's runs are not saturated "
         "(its ranges reach 140°), so 'maximum input value' cannot be the 30° limit of §4.4, "
         "introduced later — the only maximum input those runs have is the largest rudder they "
-        "command; (3) among the grid below it matches "
-        f"{next((g.matches for g in grid if g.reading == opts.reading), '-')}/12 verdicts (best "
-        f"in the grid: {max((g.matches for g in grid), default='-')}/12), and its stable δb "
+        f"command; (3) {_match_text(cells, grid, opts)}, and its stable δb "
         f"ranges are {range_comparison(cells)}. The {sign} sign is chosen because the seed's "
         "ranges reach further on the positive side; "
         + _agree_text(grid, opts.reading, ("sign",), "the sign") + ".")
@@ -173,18 +197,32 @@ def why_paragraph(cells, grid, opts: Table1Options) -> Paragraph:
 
 def grid_blocks(cells, grid, opts: Table1Options) -> list:
     best = best_readings(grid)
-    return [Paragraph(f"Sensitivity: {len(grid)} readings (5 channels × 3 timings × 2 signs × "
-                      "2 bases of 'maximum input value'). Best match: "
-                      + "; ".join(f"{g.reading.label} ({g.matches}/12)" for g in best) + ". "
-                      + dt_check(cells, grid, opts.reading, opts)),
-            conclusions_table(grid), grid_table(grid)]
+    n = {what: len({key(g.reading) for g in grid}) for what, key in (
+        ("channels", lambda r: r.channel), ("timings", lambda r: (r.t_start_T, r.t_end_T)),
+        ("signs", lambda r: r.sign), ("bases", lambda r: r.basis))}
+    return [Paragraph(f"Sensitivity: {len(grid)} readings ({n['channels']} channels × "
+                      f"{n['timings']} timings × {n['signs']} signs × {n['bases']} bases of "
+                      "'maximum input value'). Best match: "
+                      + "; ".join(f"{g.reading.label} ({g.matches}/{g.compared})" for g in best)
+                      + ". " + dt_check(cells, grid, opts.reading, opts)),
+            conclusions_table(grid), grid_table(grid, opts)]
 
 
-def theory_paragraph(grid) -> Paragraph:
-    whole = any(g.matches == len(g.cells) for g in grid)
+def _reproduces(cells) -> bool:
+    n = compared(cells)
+    return n > 0 and sum(1 for c in cells if c.matches_seed) == n
+
+
+def theory_paragraph(cells, grid) -> Paragraph:
+    if grid:
+        first = ("Some reading of the grid reproduces the whole table."
+                 if any(_reproduces(g.cells) for g in grid)
+                 else "No reading of the grid reproduces the whole table.")
+    else:
+        verb = "reproduces" if _reproduces(cells) else "does not reproduce"
+        first = f"The primary reading {verb} the whole table (no sensitivity grid was run)."
     return Paragraph(
-        f"{'Some reading reproduces' if whole else 'No reading of the grid reproduces'} the "
-        "whole table. With the exact model the disturbance adds a bounded forcing to linear, "
+        f"{first} With the exact model the disturbance adds a bounded forcing to linear, "
         "stable error dynamics (Eq. 8), whose steady heading offset scales like d/λ²; "
         "instability only comes from ψ reaching ±90°. So a reading in which λ = 4 survives "
         "10 % but λ = 6 fails 20 % needs the disturbance to grow with λ, which the run basis "
@@ -197,15 +235,15 @@ def run(opts: Table1Options, progress: Progress) -> Section:
     basis = undisturbed_max_deg(opts, progress)
     cells = run_table(opts.reading, basis, opts, opts.dt_T, progress)
     grid = run_grid(basis, opts, progress) if opts.grid else ()
-    matches = sum(1 for c in cells if c.matches_seed)
-    progress.end(f"{matches}/{len(cells)} verdicts match the seed")
+    matches, n = sum(1 for c in cells if c.matches_seed), compared(cells)
+    progress.end(f"{matches}/{n} verdicts match the seed")
     blocks = [
         Paragraph(f"Computed torque (§3.2, exact model), [y_d, ψ_d] = [2 sin t, cos 2t], x0 = "
                   f"[0, 30°] at rest, unsaturated rudders. Primary reading of the disturbance: "
-                  f"**{opts.reading.label}**. Under it **{matches} of {len(cells)}** verdicts "
+                  f"**{opts.reading.label}**. Under it **{matches} of {n}** verdicts "
                   "match the seed."),
         main_table(cells, opts), why_paragraph(cells, grid, opts),
-        *(grid_blocks(cells, grid, opts) if grid else ()), theory_paragraph(grid)]
+        *(grid_blocks(cells, grid, opts) if grid else ()), theory_paragraph(cells, grid)]
     files = {"table1.csv": table1_csv(cells, basis).encode()}
     if grid:
         files["table1_sensitivity.csv"] = grid_csv(grid).encode()

@@ -64,7 +64,10 @@ def write(out: Path, files: dict[str, bytes]) -> None:
 
 def reproduce(out: Path | None, only=None, options: ReproduceOptions = ReproduceOptions(),
               progress: Progress = QUIET) -> dict[str, bytes]:
-    """Compute the selected parts, then write every file into ``out`` (if given)."""
+    """Compute the selected parts, then write every file into ``out`` (if given; checked
+    first: ``ValueError`` if it cannot be a directory)."""
+    if out is not None:
+        io.check_output_dir(out)
     t0 = time.perf_counter()
     sections = compute(options, only, progress)
     files = render(sections, time.perf_counter() - t0)

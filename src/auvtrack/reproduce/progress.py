@@ -1,4 +1,9 @@
-"""Progress lines on stderr while the reproduction runs (throttled, one line per update)."""
+"""Progress lines on stderr while the reproduction runs (throttled, one line per update).
+
+Not the campaign's bar (:mod:`auvtrack.campaign.progress`): the reproduction is a
+sequence of parts whose run counts are often unknown in advance (bisections), reported
+as log lines with the elapsed time, not as one bar with a total and an ETA.
+"""
 from __future__ import annotations
 
 import sys
@@ -31,10 +36,6 @@ class Progress:
         self._part, self._total, self._done = part, total, 0
         self._part_t0 = self._last = time.perf_counter()
         self._print(f"{part}: started" + (f" ({total} runs)" if total else ""))
-
-    def add(self, n: int) -> None:
-        """More runs discovered for the current part."""
-        self._total += n
 
     def tick(self, n: int = 1) -> None:
         self._done += n

@@ -5,6 +5,8 @@ import dataclasses
 import math
 import warnings
 
+import numpy as np
+
 from ..actuators import Rudders
 from ..controllers import ComputedTorque, Controller
 from ..references import Reference
@@ -53,6 +55,12 @@ def run(sc: Scenario, progress: Progress = QUIET) -> Result:
     result = simulate(sc)
     progress.tick()
     return result
+
+
+def max_rudder_cmd_deg(res: Result) -> np.ndarray:
+    """max(|δs|, |δb|) of the commanded rudders at each saved sample (deg)."""
+    tab = res.table()
+    return np.maximum(np.abs(tab["delta_s_cmd_deg"]), np.abs(tab["delta_b_cmd_deg"]))
 
 
 def with_settings(sc: Scenario, **changes) -> Scenario:

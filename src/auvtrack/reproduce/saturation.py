@@ -84,8 +84,7 @@ def horizon_for(omega: float, opts: CurveOptions) -> float:
 
 
 def late_window(res, period: float) -> tuple[np.ndarray, np.ndarray]:
-    tab = res.table()
-    a = np.maximum(np.abs(tab["delta_s_cmd_deg"]), np.abs(tab["delta_b_cmd_deg"]))
+    a = runs.max_rudder_cmd_deg(res)
     keep = res.t >= res.t[-1] - period
     return res.t[keep], a[keep]
 
@@ -101,9 +100,7 @@ def curve_point(omega: float, opts: CurveOptions, steady: SteadyState,
         cl[lam] = SEED_SETUP.measure(res.metrics)
         t_late, a_late = late_window(res, period)
         late[lam] = float(a_late.max())
-        tab = res.table()
-        a = np.maximum(np.abs(tab["delta_s_cmd_deg"]), np.abs(tab["delta_b_cmd_deg"]))
-        peak[lam] = float(res.t[int(np.argmax(a))])
+        peak[lam] = float(res.t[int(np.argmax(runs.max_rudder_cmd_deg(res)))])
     ds, db = trajectory_rudders_deg(table2_reference(omega), c, t_late)
     steady_late = float(max(np.abs(ds).max(), np.abs(db).max()))
     return CurvePoint(omega, steady.max_rudder_deg(omega, c), cl, late, steady_late, peak)

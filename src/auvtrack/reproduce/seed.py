@@ -25,6 +25,8 @@ class SeedTable1Row:
         return self.range_10_deg if round(fraction, 6) == 0.1 else self.range_20_deg
 
 
+SEED_FRACTIONS = (0.1, 0.2)  # Table 1's disturbance sizes
+
 # Table 1 (§4.1); its first two rows are printed without λ: they are λ = 1, 2.
 SEED_TABLE1 = (
     SeedTable1Row(1, False, None, False),

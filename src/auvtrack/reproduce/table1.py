@@ -16,7 +16,7 @@ from typing import Literal
 from ..disturbances import StepDisturbance
 from . import runs
 from .progress import QUIET, Progress
-from .seed import RUDDER_LIMIT_DEG, seed_table1_row, table1_reference
+from .seed import RUDDER_LIMIT_DEG, SEED_FRACTIONS, seed_table1_row, table1_reference
 
 Basis = Literal["limit", "run"]
 
@@ -85,8 +85,11 @@ class Cell:
 
     @property
     def seed_stable(self) -> bool | None:
+        """The seed's verdict (None: the seed has no such λ or disturbance size)."""
         row = seed_table1_row(self.lam)
-        return None if row is None else row.stable(self.fraction)
+        if row is None or round(self.fraction, 6) not in SEED_FRACTIONS:
+            return None
+        return row.stable(self.fraction)
 
     @property
     def matches_seed(self) -> bool | None:
@@ -98,6 +101,11 @@ class Cell:
             lo, hi = self.delta_b_deg
             return f"stable, {lo:.0f} < δb < {hi:.0f}"
         return f"unstable ({self.verdict} at t = {self.t_end_T:.1f})"
+
+
+def compared(cells) -> int:
+    """How many cells the seed gives a verdict for (the denominator of the matches)."""
+    return sum(1 for c in cells if c.seed_stable is not None)
 
 
 def undisturbed_max_deg(opts: Table1Options, progress: Progress = QUIET) -> dict:
@@ -136,6 +144,10 @@ class GridRow:
     def matches(self) -> int:
         return sum(1 for c in self.cells if c.matches_seed)
 
+    @property
+    def compared(self) -> int:
+        return compared(self.cells)
+
     def pattern(self, fraction: float) -> str:
         return "".join("S" if c.stable else "U" for c in self.cells if c.fraction == fraction)
 
@@ -152,13 +164,19 @@ def variants_agree(grid, reading: DisturbanceReading, vary: tuple[str, ...]) -> 
     same = [g for g in grid if all(getattr(g.reading, f) == getattr(reading, f) for f in keep)]
     if not same:
         return None
-    return len({(g.pattern(0.1), g.pattern(0.2)) for g in same}) == 1
+    return len({tuple(c.stable for c in g.cells) for g in same}) == 1
 
 
 # --- the seed's Table 1 conclusions, checked on a set of cells -----------------------
 
-def _stable(cells, lam, fraction) -> bool:
-    return next(c.stable for c in cells if c.lam == lam and c.fraction == fraction)
+def _all_stable(cells, lams, fraction: float, want: bool) -> bool | None:
+    """Whether every λ of ``lams`` has verdict ``want`` at ``fraction`` (None: some of these
+    cells were not run, so the conclusion cannot be checked)."""
+    by = {(c.lam, c.fraction): c.stable for c in cells}
+    keys = [(float(lam), fraction) for lam in lams]
+    if not all(k in by for k in keys):
+        return None
+    return all(by[k] == want for k in keys)
 
 
 def least_range_lambda(cells, fraction: float = 0.1) -> float | None:
@@ -169,19 +187,27 @@ def least_range_lambda(cells, fraction: float = 0.1) -> float | None:
     return min(stable, key=lambda c: c.delta_b_deg[1] - c.delta_b_deg[0]).lam
 
 
+def _least_range_is_5(cells) -> bool | None:
+    if _all_stable(cells, range(1, 7), 0.1, True) is None:  # needs the seed's six λ
+        return None
+    return least_range_lambda(cells) == 5
+
+
 CONCLUSIONS = (
-    ("λ = 1-3 unstable at 10 %", lambda cs: not any(_stable(cs, l, 0.1) for l in (1, 2, 3))),
-    ("λ = 4-6 stable at 10 %", lambda cs: all(_stable(cs, l, 0.1) for l in (4, 5, 6))),
+    ("λ = 1-3 unstable at 10 %", lambda cs: _all_stable(cs, (1, 2, 3), 0.1, False)),
+    ("λ = 4-6 stable at 10 %", lambda cs: _all_stable(cs, (4, 5, 6), 0.1, True)),
     ("20 % destabilizes every λ (§4.1: 'always leads to instability')",
-     lambda cs: not any(_stable(cs, l, 0.2) for l in (1, 2, 3, 4, 5, 6))),
-    ("λ = 5 needs the least δb range (§4.1's choice)", lambda cs: least_range_lambda(cs) == 5),
+     lambda cs: _all_stable(cs, range(1, 7), 0.2, False)),
+    ("λ = 5 needs the least δb range (§4.1's choice)", _least_range_is_5),
 )
 
 
 def conclusion_counts(grid) -> list[tuple[str, int, int, int, int]]:
-    """(conclusion, holds in limit-basis readings, of, holds in run-basis readings, of)."""
+    """(conclusion, holds in limit-basis readings, of, holds in run-basis readings, of);
+    "of" counts the readings whose cells can check the conclusion."""
     out = []
     for text, holds in CONCLUSIONS:
-        by = {b: [holds(g.cells) for g in grid if g.reading.basis == b] for b in ("limit", "run")}
+        by = {b: [h for h in (holds(g.cells) for g in grid if g.reading.basis == b)
+                  if h is not None] for b in ("limit", "run")}
         out.append((text, sum(by["limit"]), len(by["limit"]), sum(by["run"]), len(by["run"])))
     return out

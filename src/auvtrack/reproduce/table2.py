@@ -132,9 +132,7 @@ def peak_time(lam: float, omega: float, opts: Table2Options, progress: Progress)
     """When the largest rudder command of the run at ω occurs (T)."""
     res = runs.run(run_scenario(lam, omega, SEED_SETUP, opts.horizon_T, opts.dt_T,
                                 save_every=1), progress)
-    tab = res.table()
-    a = np.maximum(np.abs(tab["delta_s_cmd_deg"]), np.abs(tab["delta_b_cmd_deg"]))
-    return float(res.t[int(np.argmax(a))])
+    return float(res.t[int(np.argmax(runs.max_rudder_cmd_deg(res)))])
 
 
 def long_horizon_keeps_bracket(lam: float, b: Bracket, opts: Table2Options,
