@@ -59,7 +59,7 @@ def group_key(scenario: Scenario, save_every: int) -> tuple:
     """What one ``run_batch`` call shares: kernels and the scalar arguments."""
     s = scenario.settings
     return (scenario.kernels(), s.dt, s.n_steps, s.hold_every, save_every, scenario.noise.seed,
-            s.t_final * (1.0 - s.tail_fraction))
+            s.t_tail)
 
 
 def _pad_stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
@@ -126,7 +126,7 @@ def _run_group(scenarios: Sequence[Scenario], run_ids: Sequence[int], save_every
             *first.kernels(), k.cp, k.cs0, k.coeff, k.var, k.drag_xi, k.drag_w, k.dist, k.act,
             k.sines, k.offset, k.breaks, k.coefs, k.npieces, k.x0, s.dt, s.n_steps,
             s.hold_every, save_every, k.noise_std, first.noise.seed, k.run_id, k.limits,
-            s.t_final * (1.0 - s.tail_fraction), out_t, out_x, out_extra, out_cs, acc,
+            s.t_tail, out_t, out_x, out_extra, out_cs, acc,
             status, t_fail, n_saved)
     return status, t_fail, acc, (out_t, out_x, out_extra, out_cs, n_saved)
 
