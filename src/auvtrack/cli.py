@@ -7,7 +7,9 @@ and nothing written; it is checked before any simulation.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -63,6 +65,20 @@ def output_dir(path: Path | None, option: str = "--out") -> Path | None:
         raise UsageError(str(e)) from None
 
 
+@contextlib.contextmanager
+def notice_if_slow(message: str, after_s: float = 2.0):
+    """Print ``message`` on stderr if the block is still running after ``after_s`` seconds
+    (the first run of a controller compiles its kernel, ~10 s, then caches it on disk)."""
+    timer = threading.Timer(after_s, lambda: print(f"auvtrack: {message}", file=sys.stderr,
+                                                   flush=True))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
 def _fmt(value, spec=".4g") -> str:
     return "n/a" if value is None else format(value, spec)
 
@@ -74,7 +90,8 @@ def cmd_run(args) -> int:
 
     scenario = load_scenario(args.scenario, args.set)
     out = output_dir(args.out)
-    result = simulate(scenario)
+    with notice_if_slow("compiling the simulation kernel (first use only; cached on disk)"):
+        result = simulate(scenario)
     if out is not None:
         write_run_files(out, result)
     m = result.metrics

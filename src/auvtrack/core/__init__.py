@@ -2,7 +2,8 @@
 
 Every kernel is compiled by :func:`jit` with :data:`JIT_OPTIONS`: cached on disk, and IEEE
 semantics for division (``error_model='numpy'``), which removes a zero check per division
-from the hot loop.
+from the hot loop. The small helpers are ``inline="always"`` (inlined in numba's IR), so
+that each RK4 stage compiles to one function body.
 
 Kernels taking other kernels as arguments (``sim.run_one`` takes the controller's and the
 reference's) are cached too. numba keys its disk cache on the argument types, and a kernel
