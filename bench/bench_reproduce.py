@@ -56,7 +56,6 @@ def warm_cache() -> float:
 def in_process(only, repeat: int) -> tuple[list[float], dict]:
     """Compute times of ``reproduce(only)`` in this process (no files written)."""
     from auvtrack.reproduce.pipeline import reproduce
-    from auvtrack.reproduce.progress import Progress
 
     reproduce(None, only=["table2"])  # load the cached kernels once
     times, parts = [], {}

@@ -280,7 +280,7 @@ def test_failure_drivers_rank_the_input_that_decides():
 def test_campaign_is_identical_whatever_the_chunks_and_threads(tmp_path):
     spec = load_spec(str(write(tmp_path, SPEC)))
     a = run_campaign(spec, tmp_path / "a", workers=2, progress=False)
-    b = run_campaign(spec.with_options(chunk_runs=5), tmp_path / "b", workers=1, progress=False)
+    run_campaign(spec.with_options(chunk_runs=5), tmp_path / "b", workers=1, progress=False)
     xr.testing.assert_identical(results(tmp_path / "a"), results(tmp_path / "b"))
     ds = a.results
     assert ds["series"].dims == ("run", "time", "signal") and ds.sizes["time"] == 5
@@ -517,7 +517,7 @@ def test_dask_local_cluster_gives_the_in_process_results(tmp_path):
 
 @pytest.mark.slow
 def test_dask_worker_processes_give_the_in_process_results(tmp_path):
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     spec = load_spec(str(write(tmp_path, SPEC)))
     run_campaign(spec, tmp_path / "here", progress=False)

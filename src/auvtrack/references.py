@@ -6,6 +6,7 @@ first and second derivatives at both ends and held constant outside them (C² ov
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -52,9 +53,13 @@ class Reference:
     def pack(self):
         raise NotImplementedError
 
+    @functools.cached_property
+    def _packed(self):  # frozen: packed once for repeated evaluation (the twins call it often)
+        return self.pack()
+
     def evaluate(self, t) -> np.ndarray:
         """[y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d] (L, U, U/T, rad, rad/T, rad/T²) at times ``t``."""
-        packed = self.pack()
+        packed = self._packed
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((t.size, core.N_REF))
         for i, ti in enumerate(t):

@@ -6,6 +6,7 @@ step, horizon, what is saved). The integrator is the compiled RK4 of ``core.sim`
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -238,9 +239,14 @@ class Result:
         return self.verdict == "stable"
 
     def column(self, name: str) -> np.ndarray:
-        return self.table()[name]
+        return self._columns[name]
 
     def table(self) -> dict[str, np.ndarray]:
+        """Every saved column by name (a new dict; the arrays are shared)."""
+        return dict(self._columns)
+
+    @functools.cached_property
+    def _columns(self) -> dict[str, np.ndarray]:
         cols = {"t_T": self.t}
         cols.update(zip(STATE_COLUMNS, self.states.T))
         if self.scenario.rudders.rate_limit_deg_per_T == 0:  # no servo states: not shown
