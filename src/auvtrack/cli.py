@@ -80,6 +80,11 @@ def add_run(p):
                    help="write a top-down animation of the run (.gif; .mp4 needs ffmpeg)")
     p.add_argument("--units", choices=("normalized", "si"), default=None,
                    help="units of the outputs (default: the scenario's settings.units)")
+    p.add_argument("--python-law", metavar="FILE.py:NAME|module:NAME",
+                   help="fly a plain-Python law in place of the scenario's controller: NAME is "
+                        "a law (t_T, measurement, reference, actuators) -> (stern_deg, "
+                        "bow_deg) or a zero-argument factory of one, sampled every "
+                        "settings.control_period (default 0.05 T)")
 
 
 RUN_FILES = ("timeseries.csv", "metrics.json", "figure.png")
@@ -92,7 +97,13 @@ def run_record(result, units: str = "normalized") -> dict:
     from .provenance import content_hash, provenance
     from .scenarios import canonical_text
 
-    return {"scenario": result.scenario.name, "units": units,
+    law = result.scenario.controller
+    extra = {"controller": {"kind": law.kind, "source": law.source,
+                            "source_sha256": law.source_sha256,
+                            "replaces_scenario_controller": law.replaces,
+                            "control_period_T": law.control_period_T,
+                            "note": law.describe()}} if law.kind == "python" else {}
+    return {"scenario": result.scenario.name, "units": units, **extra,
             **si.metrics(result.metrics, result.scenario.vehicle, units),
             "provenance": provenance(content_hash(canonical_text(result.scenario)))}
 
@@ -108,8 +119,17 @@ def write_run_files(out_dir: Path, result, units: str = "normalized") -> bool:
     table = si.columns(result.table(), result.scenario.vehicle, units)
     files = {"timeseries.csv": io.csv_text(table).encode(),
              "metrics.json": io.to_json(run_record(result, units)).encode(),
-             "figure.png": run_figure(result)}
+             "figure.png": run_figure(result, _title(result))}
     return io.replace_result_set(out_dir, files)
+
+
+def _title(result) -> str | None:
+    """The figure's title when it is not the default (a Python law in place of the
+    scenario's controller says so)."""
+    law = result.scenario.controller
+    if law.kind != "python":
+        return None
+    return f"{result.scenario.name}: {result.metrics['verdict']}\n{law.describe()}"
 
 
 def output_dir(path: Path | None, option: str = "--out", owned=None) -> Path | None:
@@ -180,6 +200,7 @@ def cmd_run(args) -> int:
     from .simulate import simulate
 
     scenario = load_scenario(args.scenario, args.set)
+    python_law = _python_law(args.python_law, scenario) if args.python_law else None
     out = output_dir(args.out, owned=RUN_FILES.__contains__)
     if args.animate is not None:
         from .plotting import animation_format
@@ -193,7 +214,10 @@ def cmd_run(args) -> int:
         output_dir(args.animate.parent, "--animate")
     inputs_checked()
     with run_progress() as progress:
-        result = simulate(scenario, progress=progress)
+        if python_law is None:
+            result = simulate(scenario, progress=progress)
+        else:
+            result = _run_python_law(scenario, python_law, progress)
     units = args.units or scenario.settings.units
     replaced = write_run_files(out, result, units) if out is not None else False
     if args.animate is not None:
@@ -216,6 +240,8 @@ def cmd_run(args) -> int:
         m = si.metrics(m, scenario.vehicle)
         ey, eym, ly = "rms_error_y_m", "max_error_y_m", "m"
     print(f"{scenario.name}: {m['verdict']} ({m['reason']})")
+    if python_law is not None:
+        print(f"  controller: {result.scenario.controller.describe()}")
     print(f"  RMS error y {_fmt(m[ey])} {ly}, psi {_fmt(m['rms_error_psi_deg'])} deg; "
           f"max |y~| {_fmt(m[eym])} {ly}, |psi~| {_fmt(m['max_error_psi_deg'])} deg")
     print(f"  delta_s {_fmt(m['delta_s_cmd_min_deg'])} .. {_fmt(m['delta_s_cmd_max_deg'])} deg, "
@@ -227,6 +253,33 @@ def cmd_run(args) -> int:
     if args.animate is not None:
         print(f"  wrote {args.animate} ({frames} frames)")
     return 0
+
+
+def _python_law(target: str, scenario):
+    """(law guarded to fail in one line, source, sha256) of ``--python-law``, checked with
+    the scenario before anything is written."""
+    from .python_law import GuardedLaw, load_python_law, python_scenario
+
+    law, source, digest = load_python_law(target)
+    law = GuardedLaw(law, f"--python-law {source}")
+    try:
+        python_scenario(scenario, law)
+    except ValueError as e:
+        raise UsageError(f"--python-law {source}: {e}") from None
+    return law, source, digest
+
+
+def _run_python_law(scenario, python_law, progress):
+    from .python_law import LawError, simulate_python
+
+    law, source, digest = python_law
+    try:
+        return simulate_python(scenario, law, progress=progress, source=source,
+                               source_sha256=digest)
+    except LawError as e:
+        text = str(e)
+        raise UsageError(text if text.startswith("--python-law") else
+                         f"--python-law {source}: {text}") from None
 
 
 def add_scenarios(p):

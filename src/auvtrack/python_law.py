@@ -5,7 +5,8 @@ A law is a callable, or an object with ``__call__`` and optionally ``reset(scena
     law(t_T, measurement, reference, actuators) -> (stern_deg, bow_deg)
 
 called at t = 0, h, 2h, ... before t_final (h the control period, a whole number of steps
-dt; the final sample at t_final records the last command held); its command is held over
+dt: the scenario's ``settings.control_period``, else :data:`DEFAULT_CONTROL_PERIOD`; the
+final sample at t_final records the last command held); its command is held over
 the next h (digital control, zero-order hold) while the compiled RK4 loop
 integrates the plant. ``reset(scenario)`` is called once before the first sample with the
 scenario being run (the design model a law may use is the user's to choose; the truth is
@@ -20,22 +21,39 @@ scenario being run (the design model a law may use is the user's to choose; the 
 Unlike a compiled law (:mod:`auvtrack.controllers`), the object may keep any state between
 calls (warm starts of an optimizer, filters, logs) and call anything (scipy, CasADi). It
 costs a Python call per sample; ``bench/bench_python_law.py`` measures how much.
+
+On the command line, ``auvtrack run --python-law FILE.py:NAME`` (or ``module:NAME``) runs
+a scenario with such a law in place of its controller (:func:`load_python_law`).
 """
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import inspect
 import math
+import sys
+import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, ClassVar, NamedTuple
 
 import numpy as np
 
+from . import interrupt
+from .config import ConfigError
 from .controllers import Controller, Kernels, kernel
-from .core import sim as core_sim
 from .references import Reference
 from .simulate import Result, Scenario, Simulation
 
 _DEG = 180.0 / math.pi
+DEFAULT_CONTROL_PERIOD = 0.05  # T, when the scenario sets no settings.control_period
+PROGRESS_EVERY_S = 0.25  # at most one progress call per this long (s)
+
+
+class LawError(TypeError, ValueError):
+    """The law broke its contract (a command that is not two finite angles) or raised."""
 
 
 class Measurement(NamedTuple):
@@ -105,9 +123,17 @@ def _held_elsewhere(t, meas, ref, cp, cs):
 
 @dataclass(frozen=True)
 class PythonLaw(Controller):
-    """Marks a scenario whose command comes from a plain-Python ``law`` (this module)."""
+    """Marks a scenario whose command comes from a plain-Python law (this module), sampled
+    every ``control_period_T``. ``source`` says where the law came from and
+    ``source_sha256`` hashes its file (empty for a law made in the running program);
+    ``replaces`` is the kind of the scenario's own controller. The law itself is
+    :attr:`law` (not part of the configuration: use :func:`python_scenario`)."""
 
-    law: Any = field(default=None, compare=False)
+    source: str = "a Python callable"
+    source_sha256: str = ""
+    replaces: str = ""
+    control_period_T: float = DEFAULT_CONTROL_PERIOD
+    law: Any = field(default=None, init=False, compare=False, repr=False)
 
     kind: ClassVar[str] = "python"
     kernels: ClassVar[Kernels] = Kernels(_held_elsewhere)
@@ -115,61 +141,221 @@ class PythonLaw(Controller):
     def params(self) -> np.ndarray:
         return np.zeros(1)
 
+    def describe(self) -> str:
+        """One line for a report or a figure title."""
+        instead = f" in place of the scenario's {self.replaces} law" if self.replaces else ""
+        return (f"Python law {self.source}, sampled every {self.control_period_T:g} T"
+                f"{instead}")
 
-def _rudder_positions(sim: Simulation, rudders, command) -> tuple[float, float]:
+
+def python_scenario(scenario: Scenario, law: Callable, control_period: float | None = None,
+                    source: str = "a Python callable", source_sha256: str = "") -> Scenario:
+    """``scenario`` with ``law`` in place of its controller, sampled every
+    ``control_period`` (T; default the scenario's ``settings.control_period``, else
+    :data:`DEFAULT_CONTROL_PERIOD`), which must be a whole number of steps dt.
+    ValueError (one line) for a path reference or a bad period."""
+    if isinstance(scenario.controller, PythonLaw):
+        raise ValueError("the scenario already runs a Python law: pass the scenario it was "
+                         "made from")
+    if hasattr(scenario.reference, "guidance_inputs"):
+        raise ValueError("a Python law reads the time reference, and a path's guidance runs in "
+                         "the compiled loop: follow a path with a compiled law")
+    s = scenario.settings
+    h = control_period if control_period is not None else (
+        s.control_period if s.control_period > 0 else DEFAULT_CONTROL_PERIOD)
+    h = float(h)
+    if not (h > 0 and math.isfinite(h)):
+        raise ValueError(f"a Python law needs a control period > 0 (T), got {h!r}")
+    steps = h / s.dt
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise ValueError(f"the control period {h:g} T of a Python law must be a whole number "
+                         f"of steps dt = {s.dt:g} T (set settings.control_period)")
+    controller = PythonLaw(source, source_sha256, scenario.controller.kind, h)
+    object.__setattr__(controller, "law", law)
+    return dataclasses.replace(scenario, controller=controller,
+                               settings=dataclasses.replace(s, control_period=h))
+
+
+def _rudder_positions(rudders, servo, command) -> tuple[float, float]:
     """Applied rudders before the next sample: the servo states with a rate limit, else the
     held command saturated (the plant sees it at once)."""
     if rudders.rate_limit_deg_per_T > 0:
-        servo = sim._state.wx[core_sim.W_STATE, core_sim.N_PLANT:core_sim.N_FIXED]
         return float(servo[0]), float(servo[1])
     lim = rudders.limit_deg
     return min(lim, max(-lim, command[0])), min(lim, max(-lim, command[1]))
 
 
+def _command(out, t) -> tuple[float, float]:
+    """The law's output as two finite floats, else LawError."""
+    try:
+        a = np.asarray(out, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != (2,):
+        text = repr(out)
+        text = text if len(text) <= 60 else text[:57] + "..."
+        raise LawError(f"the law must return (stern_deg, bow_deg), got {text} at t = {t:g} T")
+    command = (float(a[0]), float(a[1]))
+    if not (math.isfinite(command[0]) and math.isfinite(command[1])):
+        raise LawError(f"the law returned {command} at t = {t:g} T; rudder commands must be "
+                       "finite (deg)")
+    return command
+
+
 def simulate_python(scenario: Scenario, law: Callable, control_period: float | None = None,
-                    run_id: int = 0,
-                    progress: Callable[[int, int], None] | None = None) -> Result:
+                    run_id: int = 0, progress: Callable[[int, int], None] | None = None,
+                    source: str = "a Python callable", source_sha256: str = "") -> Result:
     """Run ``scenario`` with the plain-Python ``law`` in place of its controller.
 
-    ``control_period`` (T; default the scenario's ``settings.control_period``) must be a
-    whole number of steps dt. Returns the :class:`~auvtrack.simulate.Result`, as
-    ``simulate`` does (its scenario's controller is a :class:`PythonLaw`).
+    ``control_period`` (T; default the scenario's ``settings.control_period``, else
+    :data:`DEFAULT_CONTROL_PERIOD`) must be a whole number of steps dt. ``law.reset``, if
+    any, is given ``scenario`` as passed (its own controller included, a design model a law
+    may read). Returns the :class:`~auvtrack.simulate.Result`, as ``simulate`` does (its
+    scenario's controller is a :class:`PythonLaw` recording ``source``). A command that is
+    not two finite angles raises :class:`LawError`; Ctrl-C (``auvtrack.interrupt``) is
+    honoured between samples; ``progress(step, n_steps)`` is called every
+    PROGRESS_EVERY_S at most, and at the end.
     """
-    if hasattr(scenario.reference, "guidance_inputs"):
-        raise ValueError("a Python law reads the time reference, and a path's guidance runs in "
-                         "the compiled loop: follow a path with a compiled law")
-    s = scenario.settings
-    h = s.control_period if control_period is None else float(control_period)
-    if not (h > 0 and math.isfinite(h)):
-        raise ValueError("a Python law needs a control period > 0 (T): pass control_period "
-                         "or set settings.control_period")
-    sc = dataclasses.replace(scenario, controller=PythonLaw(law),
-                             settings=dataclasses.replace(s, control_period=h))
+    sc = python_scenario(scenario, law, control_period, source, source_sha256)
     steps = sc.settings.hold_every
     sim = Simulation(sc, run_id)
     if hasattr(law, "reset"):
         law.reset(scenario)
     rudders = sc.rudders
     command = (0.0, 0.0)
-    packed, buf = sc.reference.pack(), np.empty(6)
+    dt, last = sc.settings.dt, time.monotonic()
     while not sim.done:
-        m = Measurement(**sim.measurement())
-        sc.reference.kernel(m.t_T, *packed, buf)
-        now = ReferenceSample(m.t_T, float(buf[0]), float(buf[1]), float(buf[2]),
-                              float(buf[3]) * _DEG, float(buf[4]) * _DEG, float(buf[5]) * _DEG)
-        ref = ReferenceView(now, sc.reference)
-        act = Actuators(*_rudder_positions(sim, rudders, command), rudders.limit_deg,
+        interrupt.check()
+        meas, ref, x = sim.snapshot()  # the public view of the run at its next step
+        t = sim.step * dt
+        m = Measurement(t, float(meas[0]), float(meas[1]), float(meas[2]) * _DEG,
+                        float(meas[3]), float(meas[4]) * _DEG, float(meas[5]))
+        now = ReferenceSample(t, float(ref[0]), float(ref[1]), float(ref[2]),
+                              float(ref[3]) * _DEG, float(ref[4]) * _DEG, float(ref[5]) * _DEG)
+        act = Actuators(*_rudder_positions(rudders, x[5:7], command), rudders.limit_deg,
                         rudders.rate_limit_deg_per_T)
-        out = law(m.t_T, m, ref, act)
-        try:
-            command = (float(out[0]), float(out[1]))
-        except (TypeError, ValueError, IndexError):
-            raise TypeError(f"the law must return (stern_deg, bow_deg), got {out!r} at "
-                            f"t = {m.t_T:g} T") from None
-        if not (math.isfinite(command[0]) and math.isfinite(command[1])):
-            raise ValueError(f"the law returned {command} at t = {m.t_T:g} T; rudder commands "
-                             "must be finite (deg)")
+        command = _command(law(t, m, ReferenceView(now, sc.reference), act), t)
         sim.advance(steps, hold_command_deg=command)
-        if progress is not None:
+        if progress is not None and (sim.done or time.monotonic() - last >= PROGRESS_EVERY_S):
+            last = time.monotonic()
             progress(sim.step, sim.n_steps)
     return sim.result()
+
+
+# --- loading a law by name (the command line's --python-law) ---------------------------
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).splitlines()[0] if str(e) else ""
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _import_file(path: Path, where: str):
+    """The module of the file ``path`` (its folder put first on sys.path, so that it can
+    import its own helpers beside it)."""
+    path = path.resolve()
+    name = path.stem if path.stem.isidentifier() and path.stem not in sys.modules else \
+        f"auvtrack_python_law_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ConfigError(f"{where}: {path} cannot be imported as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    folder = str(path.parent)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    sys.modules[name] = module  # a dataclass defined in the file needs its module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as e:
+        del sys.modules[name]
+        raise ConfigError(f"{where}: cannot import {path} ({_first_line(e)})") from None
+    return module
+
+
+def _accepts(fn, n: int) -> bool | None:
+    """Whether ``fn`` can be called with ``n`` positional arguments (None: unknown)."""
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return None
+    try:
+        sig.bind(*range(n))
+    except TypeError:
+        return False
+    return True
+
+
+def _as_law(obj, where: str):
+    """``obj`` if it is a law; what it returns if it is a zero-argument factory (a class,
+    or a function taking no arguments); else ConfigError."""
+    law_args = "(t_T, measurement, reference, actuators)"
+    if not callable(obj):
+        raise ConfigError(f"{where}: is a {type(obj).__name__}, not a law {law_args} or a "
+                          "factory of one")
+    if isinstance(obj, type) or (_accepts(obj, 4) is False and _accepts(obj, 0)):
+        try:
+            law = obj()
+        except Exception as e:
+            raise ConfigError(f"{where}: the factory failed ({_first_line(e)})") from None
+        if not callable(law):
+            raise ConfigError(f"{where}: the factory returned a {type(law).__name__}, not a "
+                              f"law {law_args}")
+        obj = law
+    if _accepts(obj, 4) is False:
+        raise ConfigError(f"{where}: a law is called with {law_args}, and this one cannot be; "
+                          "a factory takes no arguments")
+    return obj
+
+
+def load_python_law(target: str, where: str = "--python-law") -> tuple[Callable, str, str]:
+    """(law, source, sha256 of its file) for ``"FILE.py:NAME"`` or ``"module:NAME"``.
+
+    NAME (dotted for an attribute of an attribute) is a law — a callable or an object with
+    ``__call__`` (and optionally ``reset``) — or a zero-argument factory returning one (a
+    class, or a function taking no arguments), which is called once. ConfigError (one
+    line) for a missing file or module, a module that fails to import, no such NAME, or an
+    object that is neither."""
+    where = f"{where} {target}"
+    module_part, sep, name = str(target).rpartition(":")
+    if not sep or not module_part or not name:
+        raise ConfigError(f"{where}: give FILE.py:NAME or module:NAME")
+    if module_part.endswith(".py") or "/" in module_part or "\\" in module_part:
+        path = Path(module_part)
+        if not path.is_file():
+            raise ConfigError(f"{where}: no such file {path}")
+        module = _import_file(path, where)
+    else:
+        try:
+            module = importlib.import_module(module_part)
+        except Exception as e:
+            raise ConfigError(f"{where}: cannot import {module_part!r} ({_first_line(e)}); "
+                              "a file is given as FILE.py:NAME") from None
+    obj = module
+    for part in name.split("."):
+        if not hasattr(obj, part):
+            raise ConfigError(f"{where}: {module_part} has no {name!r}")
+        obj = getattr(obj, part)
+    file = getattr(module, "__file__", None)
+    digest = hashlib.sha256(Path(file).read_bytes()).hexdigest() if file else ""
+    return _as_law(obj, where), str(target), digest
+
+
+class GuardedLaw:
+    """``law`` whose own exceptions become :class:`LawError` (one line: what it raised and
+    when), for the command line; ``reset`` is passed on when the law has one."""
+
+    def __init__(self, law: Callable, source: str):
+        self.law, self.source = law, source
+        if hasattr(law, "reset"):
+            self.reset = self._reset
+
+    def _reset(self, scenario) -> None:
+        try:
+            self.law.reset(scenario)
+        except Exception as e:
+            raise LawError(f"{self.source}: reset raised {_first_line(e)}") from None
+
+    def __call__(self, t_T, measurement, reference, actuators):
+        try:
+            return self.law(t_T, measurement, reference, actuators)
+        except Exception as e:
+            raise LawError(f"{self.source} raised {_first_line(e)} at t = {t_T:g} T") from None
