@@ -157,3 +157,60 @@ def check_units(value, where: str) -> str:
         raise ConfigError(f"{where}: units must be one of {', '.join(UNITS)}, got {value!r}")
     return value
 
+
+
+# UDUNITS spelling of each SI name suffix (longest suffixes first).
+_UDUNITS = (("_m_per_s2", "m s-2"), ("_m_per_s", "m s-1"), ("_deg_per_s2", "degree s-2"),
+            ("_deg_per_s", "degree s-1"), ("_rad_per_s", "rad s-1"), ("_per_s", "s-1"),
+            ("_deg", "degree"), ("_m", "m"), ("_s", "s"))
+_WORDS = {"m": "metres", "m s-1": "metres per second", "m s-2": "metres per second squared",
+          "degree s-1": "degrees per second", "degree s-2": "degrees per second squared",
+          "rad s-1": "radians per second", "s-1": "per second", "degree": "degrees",
+          "s": "seconds", "1": "dimensionless"}
+
+
+def udunits(si: str) -> str:
+    """UDUNITS units of an SI name (``"1"`` for a name without a unit suffix)."""
+    return next((u for suffix, u in _UDUNITS if si.endswith(suffix)), "1")
+
+
+def unit_words(units: str) -> str:
+    return _WORDS.get(units, units)
+
+
+def _input_spec(path: str):
+    """(SI field name, power of L, power of T) of a full scenario path, or None."""
+    parts = path.split(".")
+    table, name = parts[0], parts[-1]
+    if table == "reference":
+        spec = {**_SINE, **_WAYPOINTS}.get(name)
+        return (name, *spec) if spec else None
+    return _INPUT.get(table, {}).get(name)
+
+
+def si_input(key: str, path: str, vehicle) -> tuple[str, float, str]:
+    """(SI key, factor, UDUNITS units) of an input ``key`` (campaign or sweep) setting the
+    full scenario path ``path``: value_SI = value · factor. A key whose quantity has no SI
+    form (a gain, a coefficient, an angle) is returned with factor 1."""
+    spec = _input_spec(path)
+    if spec is None:
+        return key, 1.0, "degree" if key.endswith("_deg") else "1"
+    si, a, b = spec
+    L, T = _scales(vehicle)
+    head, _, last = key.rpartition(".")
+    name = key if last != path.rsplit(".", 1)[-1] else (f"{head}." if head else "") + si
+    units = udunits(si)
+    if units == "1":  # an unsuffixed field: its unit from the powers of L and T
+        units = {(1, 0): "m", (1, -1): "m s-1", (0, 1): "s", (0, -1): "rad s-1"}[(a, b)]
+    return name, L ** a * T ** b, units
+
+
+def normalized_input(key: str) -> tuple[str, str] | None:
+    """(normalized key, its SI field) of a key written with an SI field name
+    (``current.speed_m_per_s`` → ``current.speed_U``), or None."""
+    head, _, last = key.rpartition(".")
+    table = key.split(".")[0]
+    for norm, (si, _a, _b) in _INPUT.get(table, {}).items():
+        if si == last and si != norm:
+            return (f"{head}." if head else "") + norm, si
+    return None

@@ -171,12 +171,14 @@ def cf_units(name: str) -> tuple[str, str]:
     return "1", "dimensionless"
 
 
-def _long_name(name: str) -> str:
+def _long_name(name: str, unit: str | None = None) -> str:
+    """Long name of a normalized ``name``, its unit stated as ``unit`` (default: the
+    normalized unit)."""
     base = _QUANTITY.get(name)
     if base is None:
         words = [w for w in name.split("_") if w not in ("L", "deg", "T", "U")]
         base = " ".join(filter(None, (_WORDS.get(w, w) for w in words)))
-    unit = cf_units(name)[1]
+    unit = cf_units(name)[1] if unit is None else unit
     return f"{base}, in {unit}" if unit != "dimensionless" else base
 
 

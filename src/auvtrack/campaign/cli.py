@@ -45,11 +45,18 @@ def add_montecarlo(p):
                    help="simulate run RUN again with its time series, into OUT/replay-RUN")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="force the progress bar on or off (default: on a terminal)")
+    _add_units(p)
+
+
+def _add_units(p):
+    p.add_argument("--units", choices=("normalized", "si"), default=None,
+                   help="units of the output files (default: the scenario's settings.units); "
+                        "si: s, m, m/s, deg/s with the unit in each name")
 
 
 def _resume_hint(args, out: Path) -> str:
     parts = ["auvtrack", "montecarlo", args.spec, "--out", str(out)]
-    for flag in ("runs", "seed", "chunk_runs"):
+    for flag in ("runs", "seed", "chunk_runs", "units"):
         if getattr(args, flag) is not None:
             parts += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     return " ".join(shlex.quote(p) for p in parts)
@@ -60,7 +67,8 @@ def _print_aggregate(a: dict, out: Path, result) -> None:
     print(f"{a['campaign']}: {a['runs']} runs, {a['failures']} failed: failure rate "
           f"{100 * a['failure_rate']:.3g} % (95 % CI {100 * lo:.3g} .. {100 * hi:.3g} %)")
     perf = a["performance_over_non_failed_runs"]
-    for name in ("rms_error_y_L", "rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
+    y = "rms_error_y_m" if a.get("units") == "si" else "rms_error_y_L"
+    for name in (y, "rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
         q = perf[name]
         if q["n"]:
             print(f"  {name}: median {q['q50']:.4g}, 5-95 % {q['q05']:.4g} .. {q['q95']:.4g}, "
@@ -81,7 +89,7 @@ def cmd_montecarlo(args) -> int:
     if args.replay is not None:
         folder = cli.output_dir(out / f"replay-{args.replay}", owned=cli.RUN_FILES.__contains__)
         result = replay(spec, args.replay)  # its scenario is named "NAME run RUN"
-        cli.write_run_files(folder, result)
+        cli.write_run_files(folder, result, args.units or spec.base.settings.units)
         print(f"{spec.name} run {args.replay}: {result.verdict} ({result.metrics['reason']}); "
               f"wrote {folder}/timeseries.csv, metrics.json, figure.png")
         return 0
@@ -89,7 +97,8 @@ def cmd_montecarlo(args) -> int:
 
     try:
         result = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler,
-                              task_threads=args.task_threads, progress=args.progress)
+                              task_threads=args.task_threads, progress=args.progress,
+                              units=args.units)
     except DiskFull as e:
         print(f"auvtrack: error: {e}: {_resume_hint(args, out)}", file=sys.stderr)
         return EXIT_DISK_FULL
@@ -113,24 +122,30 @@ def add_sweep(p):
                    help="first axis, e.g. controller.lambda=1:10:19 (or KEY=V1,V2,...)")
     p.add_argument("--y", metavar="KEY=START:STOP:N", help="second axis (optional)")
     p.add_argument("--metric", default="tail_rms_error_y_L",
-                   help="metric of the heatmap (default tail_rms_error_y_L)")
+                   help="metric of the heatmap (default tail_rms_error_y_L; in SI also by "
+                        "its SI name, tail_rms_error_y_m)")
     p.add_argument("--workers", type=_count, help="threads (default: all cores)")
     p.add_argument("--out", type=Path, help="directory (default: sweep-SCENARIO)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="force the progress bar on or off (default: on a terminal)")
+    _add_units(p)
 
 
 def cmd_sweep(args) -> int:
     from ..scenarios import load_scenario
+    from . import si
     from .figures import sweep_figure
     from .spec import METRIC_NAMES
     from .store import DiskFull, disk_full_is_one_line, uninterrupted, write_netcdf
     from .sweep import parse_axis, sweep, sweep_columns
 
-    if args.metric not in METRIC_NAMES:
+    base = load_scenario(args.scenario, args.set)
+    units = args.units or base.settings.units
+    named = {si.metric_name(m, base.vehicle, "si"): m for m in METRIC_NAMES}
+    metric = named.get(args.metric, args.metric)
+    if metric not in METRIC_NAMES:
         raise cli.UsageError(f"--metric {args.metric}: unknown "
                              f"(allowed: {', '.join(METRIC_NAMES)})")
-    base = load_scenario(args.scenario, args.set)
     axes = [parse_axis(args.x, base, "--x")]
     if args.y:
         axes.append(parse_axis(args.y, base, "--y"))
@@ -146,13 +161,16 @@ def cmd_sweep(args) -> int:
         if isinstance(e, ConfigError):
             raise
         raise cli.UsageError(str(e)) from None
-    ds.attrs["heatmap_metric"] = args.metric
-    title = f"{base.name}: {args.metric} (grey, x: not stable)"
+    metric = si.metric_name(metric, base.vehicle, units)
+    if units == "si":
+        ds = si.sweep(ds, axes, base)
+    ds.attrs.update(heatmap_metric=metric, units=units)
+    title = f"{base.name}: {metric} (grey, x: not stable)"
     try:
         with disk_full_is_one_line(out), uninterrupted():
             write_netcdf(out / "sweep.nc", ds)
             io.atomic_write_text(out / "sweep.csv", io.csv_text(sweep_columns(ds)))
-            io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, args.metric, title))
+            io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, metric, title))
     except DiskFull:
         print(f"auvtrack: error: the disk is full at {out}: the sweep's files were not all "
               "written (none is partial); free some space and run it again", file=sys.stderr)

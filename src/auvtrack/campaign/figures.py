@@ -5,15 +5,32 @@ import numpy as np
 
 from ..plotting import plt, png_bytes
 
-_HISTS = (("rms_error_y_L", "RMS sway error [L]"), ("rms_error_psi_deg", "RMS heading error [deg]"),
-          ("max_abs_rudder_cmd_deg", "max |rudder command| [deg]"))
+_HISTS = (("rms_error_y_L", "RMS sway error"), ("rms_error_psi_deg", "RMS heading error"),
+          ("max_abs_rudder_cmd_deg", "max |rudder command|"))
+_UNIT = {"_L": "L", "_m": "m", "_deg": "deg"}
 
 
-def campaign_figure(ds, aggregate: dict) -> bytes:
-    """Histograms of the performance of the non-failed runs, and the failure drivers."""
+def rudder_note(aggregate: dict, limit_deg: float) -> str:
+    """What the runs that did not fail commanded, against the rudder limit."""
+    q = aggregate["performance_over_non_failed_runs"]["max_abs_rudder_cmd_deg"]
+    limit = "no rudder limit" if not np.isfinite(limit_deg) else \
+        f"rudder limit {limit_deg:g} deg"
+    if not q.get("n"):
+        return f"{limit}; every run failed"
+    return f"{limit}; up to {q['max']:.0f} deg of rudder commanded by the runs that did not fail"
+
+
+def campaign_figure(ds, aggregate: dict, limit_deg: float = np.inf) -> bytes:
+    """Histograms of the performance of the non-failed runs, and the failure drivers; the
+    title says the rudder limit and the largest rudder the non-failed runs commanded.
+    ``ds`` and ``aggregate`` in normalized or SI names."""
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     ok = ~ds["failed"].values.astype(bool)
+    si = aggregate.get("units") == "si"
     for ax, (name, label) in zip(axes.flat, _HISTS):
+        if si and name.endswith("_L"):
+            name = name[:-2] + "_m"
+        unit = next(u for k, u in _UNIT.items() if name.endswith(k))
         v = ds[name].values[ok]
         v = v[np.isfinite(v)]
         if v.size:
@@ -22,7 +39,7 @@ def campaign_figure(ds, aggregate: dict) -> bytes:
             for key, style in (("q50", "-"), ("q95", "--"), ("cvar95", ":")):
                 ax.axvline(q[key], color="k", ls=style, lw=1, label=key)
             ax.legend(fontsize=8)
-        ax.set_xlabel(label)
+        ax.set_xlabel(f"{label} [{unit}]")
         ax.set_ylabel("runs")
         ax.grid(alpha=0.3)
     ax = axes[1, 1]
@@ -39,8 +56,8 @@ def campaign_figure(ds, aggregate: dict) -> bytes:
     lo, hi = aggregate["failure_rate_ci95"]
     fig.suptitle(f"{aggregate['campaign']}: {aggregate['runs']} runs, failure rate "
                  f"{100 * aggregate['failure_rate']:.2f} % "
-                 f"(95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)",
-                 fontsize=11)
+                 f"(95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)\n"
+                 f"{rudder_note(aggregate, limit_deg)}", fontsize=11)
     fig.tight_layout()
     return png_bytes(fig)
 

@@ -169,13 +169,15 @@ def _on_dask(spec: CampaignSpec, todo, client, task_threads, on_chunk: Callable)
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
                  scheduler=None, task_threads: int = 1, progress: bool | None = None,
-                 stream=None) -> CampaignResult:
+                 stream=None, units: str | None = None) -> CampaignResult:
     """Compute the missing chunks of ``spec`` into ``out``, then combine and aggregate.
 
     ``workers``: threads in this process (None: all cores); with ``scheduler`` (an address,
     ``"local"`` or a ``distributed.Client``) the chunks are Dask tasks, each on
     ``task_threads`` threads (``workers`` is then the LocalCluster's process count).
     ``progress``: True/False, or None for a bar only on a terminal (a final line always).
+    ``units``: of the final files, "normalized" or "si" (default: the base scenario's
+    settings.units); the chunks are normalized either way.
 
     Nothing is written before the spec, every drawn input, ``out`` and the cluster are
     known good. ``out`` must be new, empty or this campaign's own folder (resumed).
@@ -196,7 +198,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
         with store.disk_full_is_one_line(out), store.locked(out):
             try:
                 return _run_locked(spec, out, code, workers, client, task_threads,
-                                   progress, stream)
+                                   progress, stream, units)
             finally:
                 store.remove_partials(out)
     finally:
@@ -204,7 +206,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
             _close(client)
 
 
-def _run_locked(spec, out, code, workers, client, task_threads, progress, stream):
+def _run_locked(spec, out, code, workers, client, task_threads, progress, stream, units):
     store.foreign_chunks(out, spec.hash, code)
     done, todo = _load_done(spec, out, code)
     with store.uninterrupted():
@@ -226,8 +228,7 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
             _in_process(spec, todo, workers, on_chunk)
         else:
             _on_dask(spec, todo, client, task_threads, on_chunk)
-    results = combine(spec, out)
-    aggregate = write_outputs(spec, out, results)
+    aggregate, results = write_outputs(spec, out, combine(spec, out), units)
     return CampaignResult(out, results, aggregate, len(todo), len(done))
 
 
@@ -254,6 +255,12 @@ def aggregate_of(ds: xr.Dataset) -> dict:
                          metrics, input_matrix(ds), names, choices_of(ds), ds["run"].values)
 
 
+def metric_names(ds: xr.Dataset) -> list[str]:
+    """The metric variables of a results Dataset (normalized or SI names), in order."""
+    return [n for n, v in ds.data_vars.items() if v.dims == ("run",) and v.dtype.kind == "f"
+            and not n.startswith("input_")]
+
+
 def summary_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     """One row per run: index, outcome, inputs (choices as their values), metrics."""
     cols = {"run": ds["run"].values, "failed": ds["failed"].values.astype(bool),
@@ -264,7 +271,7 @@ def summary_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
         col = matrix[:, j]
         cols[name] = np.array(choices[name], dtype=object)[col.astype(int)] \
             if name in choices else col
-    for m in METRIC_NAMES:
+    for m in metric_names(ds):
         cols[m] = ds[m].values
     return cols
 
@@ -275,11 +282,12 @@ def summary_metadata(spec: CampaignSpec, ds: xr.Dataset, columns: dict) -> dict:
     attrs = {"run": {"units": "1", "long_name": "run index of the campaign"},
              "failed": {"units": "1", "long_name": ds["failed"].attrs["long_name"]},
              "verdict": {"long_name": ds["verdict"].attrs["long_name"]}}
-    for u in spec.uncertain:
-        attrs[u.key] = dict(ds[input_variable(u.key)].attrs)
-        if u.categorical:
-            attrs[u.key] = {"long_name": f"drawn {u.key} (its value)"}
-    attrs.update({m: dict(ds[m].attrs) for m in METRIC_NAMES})
+    choices = choices_of(ds)
+    for key in (str(k) for k in ds["input"].values):
+        attrs[key] = dict(ds[input_variable(key)].attrs)
+        if key in choices:
+            attrs[key] = {"long_name": f"drawn {key} (its value)"}
+    attrs.update({m: dict(ds[m].attrs) for m in metric_names(ds)})
     cols = [{"name": name, "titles": name, **attrs.get(name, {})} for name in columns]
     return {"url": "summary.csv", "campaign": spec.name, "runs": spec.runs,
             "spec_hash": spec.hash, "note": "an empty cell is a missing value (a metric "
@@ -287,27 +295,38 @@ def summary_metadata(spec: CampaignSpec, ds: xr.Dataset, columns: dict) -> dict:
             "tableSchema": {"columns": cols}, "provenance": provenance(spec.sha256)}
 
 
-def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset) -> dict:
-    """summary.csv (and its metadata), aggregate.json, figure.png and results.nc: the
-    previous set is removed first and results.nc written last, so a folder never holds
-    final files of two versions of the campaign side by side."""
+def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset,
+                  units: str | None = None) -> tuple[dict, xr.Dataset]:
+    """summary.csv (and its metadata), aggregate.json, figure.png and results.nc in
+    ``units`` (default: the base scenario's settings.units), from the normalized ``ds``:
+    the previous set is removed first and results.nc written last, so a folder never holds
+    final files of two versions of the campaign side by side. Returns the aggregate and
+    the Dataset written."""
+    from . import si
     from .figures import campaign_figure
 
+    units = units or spec.base.settings.units
+    if units == "si":
+        stats, failure = si.aggregate(ds, spec, METRIC_NAMES), si.failure_bounds(spec)
+        ds = si.results(ds, spec)
+    else:
+        stats, failure = aggregate_of(ds), dict(spec.failure)
+        ds = ds.assign_attrs(units="normalized")
     aggregate = {"campaign": spec.name, "spec_hash": spec.hash, "seed": spec.seed,
-                 "failure_definition": {"verdict": "not stable", **dict(spec.failure)},
-                 **aggregate_of(ds), "provenance": provenance(spec.sha256)}
+                 "units": units, "failure_definition": {"verdict": "not stable", **failure},
+                 **stats, "provenance": provenance(spec.sha256)}
     columns = summary_columns(ds)
     files = {"summary.csv": io.csv_text(columns).encode(),
              "summary.csv-metadata.json": io.to_json(summary_metadata(spec, ds, columns)).encode(),
              "aggregate.json": io.to_json(aggregate).encode(),
-             "figure.png": campaign_figure(ds, aggregate)}
+             "figure.png": campaign_figure(ds, aggregate, spec.base.rudders.limit_deg)}
     with store.uninterrupted():
         for name in store.FINAL_FILES:
             (out / name).unlink(missing_ok=True)
         for name, data in files.items():
             io.atomic_write_bytes(out / name, data)
         store.write_netcdf(out / "results.nc", ds)
-    return aggregate
+    return aggregate, ds
 
 
 def replay(spec: CampaignSpec, run: int, save_every: int | None = None):

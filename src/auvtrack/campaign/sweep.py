@@ -2,7 +2,8 @@
 
 An axis is ``KEY=START:STOP:N`` (N points, ends included) or ``KEY=V1,V2,...``; KEY is a
 scenario path as in ``--set`` (``controller.lambda``, ``disturbances.0.fraction``) or
-``omega`` (every reference frequency). Each grid point is simulated exactly as
+``omega`` (every reference frequency). On a scenario with ``settings.units = "si"`` an axis
+is in SI, as its ``--set`` would be (``current.speed_m_per_s=0:0.3:4``, ``omega`` in rad/s). Each grid point is simulated exactly as
 ``auvtrack run --scenario ... --set KEY=VALUE`` would (same noise stream).
 """
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from .. import units
 from ..config import ConfigError
 from ..controllers import SPRWarning
 from ..core import sim as core
@@ -59,8 +61,21 @@ def parse_axis(text: str, base: Scenario, option: str) -> Axis:
         if len(parts) != 3 or not 1 <= n <= 10_000:
             raise ConfigError(f"{where}: expected START:STOP:N with 1 <= N <= 10000")
         values = np.linspace(start, stop, n)
+    values = np.asarray(values, float)
+    if base.settings.units == "si":  # an SI scenario: the axis in SI, as its --set
+        norm = units.normalized_input(key)
+        if norm is None:
+            targets = paths.targets(base, key, option)
+            si_key = units.si_input(key, targets[0], base.vehicle)[0]
+            if si_key != key:
+                raise ConfigError(f"{where}: {key} is in normalized units; the scenario has "
+                                  f"units = \"si\": give {si_key}")
+        else:
+            key = norm[0]
+        targets = paths.targets(base, key, option)
+        return Axis(key, targets, values / units.si_input(key, targets[0], base.vehicle)[1])
     targets = paths.targets(base, key, option)
-    return Axis(key, targets, np.asarray(values, float))
+    return Axis(key, targets, values)
 
 
 def check_disjoint(x: Axis, y: Axis, names: tuple[str, str] = ("--x", "--y")) -> None:
@@ -123,6 +138,6 @@ def sweep_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     grids = np.meshgrid(*[ds[d].values for d in dims], indexing="ij")
     cols = {d: g.ravel() for d, g in zip(dims, grids)}
     cols["verdict"] = ds["verdict"].values.ravel()
-    for name in METRIC_NAMES:
+    for name in ds.attrs["metrics"].split():
         cols[name] = ds[name].values.ravel()
     return cols

@@ -1,6 +1,6 @@
 """Standard open-loop maneuvers: the turning circle and the zigzag (``auvtrack maneuver``)."""
-from .maneuvers import (Maneuver, ManeuverResult, rudder_command, steady_state_linear,
-                        turning_circle, zigzag)
+from .maneuvers import (Maneuver, ManeuverResult, linear_turn, rudder_command,
+                        steady_state_linear, turning_circle, zigzag)
 
-__all__ = ["Maneuver", "ManeuverResult", "rudder_command", "steady_state_linear",
+__all__ = ["Maneuver", "ManeuverResult", "linear_turn", "rudder_command", "steady_state_linear",
            "turning_circle", "zigzag"]

@@ -62,6 +62,17 @@ def steady_state_linear(vehicle: Vehicle, stern_deg: float, bow_deg: float) -> t
     return float(v), float(r)
 
 
+def linear_turn(vehicle: Vehicle, stern_deg: float = 10.0) -> dict:
+    """The linear model's steady turn at a held stern rudder (Eqs. 21-22 at rest): yaw rate
+    ``r_rad_per_T``, sway ``v_U``, the radius of the yaw rate u/|r| (``yaw_radius_L``), the
+    radius of the centre of gravity's path √(u²+v²)/|r| (``path_radius_L``) and the drift
+    angle atan(|v|/u) (``drift_deg``)."""
+    v, r = steady_state_linear(vehicle, stern_deg, 0.0)
+    u = vehicle.coefficients.u
+    return {"r_rad_per_T": r, "v_U": v, "yaw_radius_L": u / abs(r),
+            "path_radius_L": math.hypot(u, v) / abs(r), "drift_deg": math.degrees(math.atan2(abs(v), u))}
+
+
 def linear_time_constant(vehicle: Vehicle) -> float:
     """Slowest time constant of the linear sway/yaw model, T."""
     eig = np.linalg.eigvals(vehicle.coefficients.model_matrices()["a"] * vehicle.coefficients.u)

@@ -43,9 +43,30 @@ def assumptions() -> tuple[Assumption, ...]:
     )
 
 
+def rudder_unit_text(stern_deg: float = 10.0) -> str:
+    """What reading the rudder derivatives per degree means for the vehicle, with the
+    linear model's steady turns computed for both readings."""
+    from ..maneuvers import linear_turn
+    from ..vehicle import load_vehicle
+
+    deg, rad = (linear_turn(load_vehicle(n), stern_deg) for n in ("seed", "seed-physical"))
+    return (f"Said plainly: the seed's numbers are reproduced only when its rudder "
+            f"derivatives are read per degree, and then a {stern_deg:g}° stern rudder turns "
+            f"the vehicle on a radius of about {deg['yaw_radius_L']:.2f} L (u/r; steady yaw "
+            f"rate r ≈ {abs(deg['r_rad_per_T']):.0f} rad/T, sway {deg['v_U']:.1f} U: the "
+            f"centre of gravity slides on a circle of {deg['path_radius_L']:.2f} L at a drift "
+            f"angle of {deg['drift_deg']:.0f}°). No real vehicle does that. Read per radian "
+            f"(the vehicle seed-physical), the same vehicle turns on about "
+            f"{rad['yaw_radius_L']:.1f} L (r = {abs(rad['r_rad_per_T']):.3f} rad/T, sway "
+            f"{rad['v_U']:.3f} U), as real AUVs do. The reproduction uses the per-degree "
+            "reading, which the seed's tables need (linear model of Eqs. 21-22 at rest, "
+            "auvtrack.maneuvers.linear_turn).")
+
+
 def section() -> Section:
     return Section("model", "Model and laws shared by all parts", (
         Paragraph("The truth plant is Eqs. (19)-(25) with the coefficients below; every "
                   "controller is designed on the same coefficients (exact model), and only "
                   "the parameter-variation runs make the plant differ from it."),
+        Paragraph(rudder_unit_text()),
         coefficient_table()), assumptions())
