@@ -35,14 +35,14 @@ def vector_rate(env, steps: int, rng) -> float:
 
 def kernel_rate(n: int, steps: int, rng) -> float:
     """The batch engine alone: same scenarios, hold and commands, ended runs restarted."""
-    from auvtrack.campaign.batch import BatchSimulation
+    from auvtrack.campaign.batch import BatchSimulation, thread_count
     from auvtrack.envs import TrackingVectorEnv
 
     env = TrackingVectorEnv(n)
     env.reset(seed=0)
     scenarios, hold = env.scenarios, env.task.hold_steps
     limit = np.array([sc.rudders.limit_deg for sc in scenarios])[:, None]
-    bs = BatchSimulation(scenarios, save_every=0)
+    bs = BatchSimulation(scenarios, save_every=0, workers=min(thread_count(None), n))
     acts = rng.uniform(-1, 1, (steps, n, 2)) * limit
     t0 = time.perf_counter()
     for a in acts:
@@ -69,8 +69,8 @@ def main(argv=None) -> int:
     rows = []
     for n in (1, 64, 1024):
         # Vector env and kernel: at least one whole episode, so the restarts are counted.
-        steps = max(episode + 1, 20_000 // n) if not args.quick else 20
-        sync_steps = max(2, min(steps, 10_000 // n)) if not args.quick else 5
+        steps = max(episode + 1, 20_000 // n) if not args.quick else max(50, 2_000 // n)
+        sync_steps = max(2, min(steps, 10_000 // n)) if not args.quick else max(2, 200 // n)
         row = {"N": n, "steps": steps}
         row["load_before"] = load()
         row["kernel"] = kernel_rate(n, steps, rng)

@@ -340,7 +340,8 @@ def test_every_run_is_bit_identical_to_simulating_its_replayed_scenario(tmp_path
             assert np.isnan(got[k:]).all()
 
 
-@pytest.mark.parametrize("name", ["montecarlo-adaptive", "montecarlo-sliding"])
+@pytest.mark.parametrize("name", ["montecarlo-adaptive", "montecarlo-sliding",
+                                  "montecarlo-physical-adaptive"])
 def test_stacked_inputs_equal_a_scenario_per_run(name):
     """The slot packing, the controller's initial state from x0 and u included, against
     building and packing every run's scenario."""

@@ -200,7 +200,7 @@ def test_vector_env_is_bit_identical_to_sync_vector_env(mode):
     sync = gym.vector.SyncVectorEnv([lambda: E.TrackingEnv(spec=spec) for _ in range(n)],
                                     autoreset_mode=mode)
     vec = E.TrackingVectorEnv(n, spec=spec, autoreset_mode=mode)
-    vec._draws.block = 2  # the draws of every other episode come from a refill
+    vec._episodes.block = 2  # the inputs of every other episode come from a refill
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode(mode)
     first = sync.reset(seed=100), vec.reset(seed=100)
     assert data_equivalence(*first, exact=True)

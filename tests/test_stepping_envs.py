@@ -73,3 +73,33 @@ def test_reset_in_place_equals_a_fresh_run():
     res = batch.run()
     assert res.metrics[1] == simulate(other, run_id=7).metrics
     assert res.metrics[0] == simulate(base, run_id=0).metrics
+
+
+def test_batch_snapshot_and_packed_reset_equal_single_runs():
+    """Noise, a Gauss-Markov current measured over ground and varied coefficients: the
+    batch snapshot (one scratch for all runs) is each run's own snapshot, and leaves the
+    runs as they were; a reset on packed inputs (a larger disturbance table: regrouped)
+    equals one on the scenario."""
+    from auvtrack.campaign.batch import stack_inputs
+
+    sc = load_scenario("seed-ct-var10", [
+        "noise.y=0.01", "noise.psi_deg=0.3", "settings.control_period=0.01",
+        "settings.t_final=1", "current.speed_U=0.2", "current.speed_std_U=0.05",
+        "current.direction_deg=60", 'current.velocity="ground"'])
+    other = load_scenario("seed-ct-dist20", ["settings.t_final=1", "noise.y=0.02"])
+    batch = BatchSimulation([sc, sc, sc], run_ids=[3, 4, 5])
+    singles = [Simulation(sc, run_id=r) for r in (3, 4, 5)]
+    for n in (0, 37, 5):  # 37 + 5: between two control samples (held noise)
+        batch.advance(n)
+        for s in singles:
+            s.advance(n)
+        got = batch.snapshot()
+        for k, s in enumerate(singles):
+            for a, b in zip(got, s.snapshot()):
+                assert np.array_equal(a[k], b)
+        assert all(np.array_equal(a, b) for a, b in zip(got, batch.snapshot()))
+    batch.reset([1], [other], inputs=stack_inputs([other.kernel_inputs(9)]))
+    assert batch.run_ids[1] == 9
+    res = batch.run()
+    assert res.metrics[1] == simulate(other, run_id=9).metrics
+    assert res.metrics[0] == simulate(sc, run_id=3).metrics

@@ -117,6 +117,7 @@ class _Group:
         self.key = key
         self.kernels, self.cfg = key
         self.members = members  # batch indices, in row order
+        self.rows = np.asarray(members, dtype=np.int64)  # the same, for indexing
         self.inputs = stack_inputs([inputs[i] for i in members])
         n, n_cs = len(members), self.inputs.cs0.shape[1]
         se = self.cfg.save_every
@@ -125,19 +126,20 @@ class _Group:
         core.init_batch(self.inputs, self.state, np.arange(n))
 
     def fits(self, inputs: KernelInputs) -> bool:
-        """``inputs`` fit this group's padded arrays (a reset can write them in place)."""
-        return all(np.ndim(new) == np.ndim(have) - 1
-                   and all(a <= b for a, b in zip(np.shape(new), np.shape(have)[1:]))
+        """Stacked ``inputs`` (leading run axis) fit this group's padded arrays (a reset can
+        write them in place)."""
+        return all(np.ndim(new) == np.ndim(have)
+                   and all(a <= b for a, b in zip(np.shape(new)[1:], np.shape(have)[1:]))
                    for new, have in zip(inputs, self.inputs))
 
-    def write(self, r: int, inputs: KernelInputs) -> None:
-        """Put ``inputs`` in row ``r``, padded as :func:`stack_inputs` pads."""
+    def write(self, rows: np.ndarray, inputs: KernelInputs) -> None:
+        """Put stacked ``inputs`` in ``rows``, padded as :func:`stack_inputs` pads."""
         for new, have in zip(inputs, self.inputs):
             if have.ndim == 1:
-                have[r] = new
+                have[rows] = new
             else:
-                have[r] = 0
-                have[(r, *(slice(0, n) for n in np.shape(new)))] = new
+                have[rows] = 0
+                have[(rows, *(slice(0, n) for n in np.shape(new)[1:]))] = new
 
     def active_rows(self) -> np.ndarray:
         return np.flatnonzero(self.state.counters[:, core.C_DONE] == 0)
@@ -202,9 +204,17 @@ class BatchSimulation:
                         a[r] = b[pr]
 
     def reset(self, indices: Sequence[int], scenarios: Sequence[Scenario] | None = None,
-              run_ids: Sequence[int] | None = None) -> None:
+              run_ids: Sequence[int] | None = None, inputs: KernelInputs | None = None) -> None:
         """Restart runs ``indices`` at t = 0, on ``scenarios`` (default: their own) and with
-        ``run_ids`` (default: their own sensor-noise streams)."""
+        ``run_ids`` (default: their own sensor-noise streams).
+
+        ``inputs``: the new runs' kernel inputs, already packed and stacked on a leading axis
+        in the order of ``indices`` (as ``campaign.packing.stacked_inputs`` packs drawn
+        values without a scenario per run), used instead of packing ``scenarios``; their
+        ``run_id`` field is the runs' ids. The caller vouches that they are the packing of
+        ``scenarios`` (default: the runs' own) with its drawn values: the scenario only
+        decides the group (kernels, step settings) and the settings :meth:`result` reads.
+        """
         indices = [int(i) for i in indices]
         for i in indices:
             if not 0 <= i < len(self):
@@ -215,27 +225,53 @@ class BatchSimulation:
                 raise ValueError(f"{len(indices)} indices but {len(scenarios)} scenarios")
             for i, sc in zip(indices, scenarios):
                 self.scenarios[i] = sc
+        if inputs is not None:
+            if run_ids is not None:
+                raise ValueError("give run_ids or inputs (with their run_id), not both")
+            if np.shape(inputs.run_id) != (len(indices),):
+                raise ValueError(f"{len(indices)} indices but inputs of "
+                                 f"{np.shape(inputs.run_id)} runs")
+            run_ids = inputs.run_id
         if run_ids is not None:
             self.run_ids[indices] = np.asarray(run_ids, dtype=np.int64)
-        if scenarios is None and run_ids is None:  # the same inputs: reset states in place
-            self._restart(indices)
+        if not indices:
             return
-        fresh = {i: self.scenarios[i].kernel_inputs(int(self.run_ids[i])) for i in indices}
-        in_place = all(self._key(self.scenarios[i]) == self._groups[self._where[i][0]].key
-                       and self._groups[self._where[i][0]].fits(k) for i, k in fresh.items())
-        if not in_place:  # another group or a larger shape: regroup
-            self._build(indices)
+        if inputs is None and scenarios is None and run_ids is None:
+            self._restart(indices)  # the same inputs: reset states in place
             return
-        for i, k in fresh.items():
-            g, r = self._where[i]
-            self._inputs[i] = k
-            self._groups[g].write(r, k)
+        packed = inputs is not None
+        if not packed:
+            inputs = stack_inputs([self.scenarios[i].kernel_inputs(int(self.run_ids[i]))
+                                   for i in indices])
+        where = np.array([self._where[i] for i in indices])
+        groups = set(where[:, 0].tolist())
+        moved = scenarios is not None and any(
+            self._key(self.scenarios[i]) != self._groups[g].key
+            for i, g in zip(indices, where[:, 0]))
+        if moved or not all(self._groups[g].fits(inputs) for g in groups):
+            self._build(indices)  # another group or a larger shape: regroup, fresh series
+            if not packed:
+                return
+            self._keep_inputs(indices, inputs)  # then the given packing replaces the scenarios'
+            self._build(())
+        else:
+            self._keep_inputs(indices, inputs)
+            for g in groups:
+                mine = np.flatnonzero(where[:, 0] == g)
+                self._groups[g].write(where[mine, 1],
+                                      KernelInputs(*(np.asarray(a)[mine] for a in inputs)))
         self._restart(indices)
 
+    def _keep_inputs(self, indices, inputs: KernelInputs) -> None:
+        """Each run's own (padded) row of stacked ``inputs``, which regrouping stacks again."""
+        for j, i in enumerate(indices):
+            self._inputs[i] = KernelInputs(*(a[j] for a in inputs))
+
     def _restart(self, indices) -> None:
-        for i in indices:
-            g, r = self._where[i]
-            core.init_batch(self._groups[g].inputs, self._groups[g].state, np.array([r]))
+        where = np.array([self._where[i] for i in indices]).reshape(-1, 2)
+        for g in set(where[:, 0].tolist()):
+            grp = self._groups[g]
+            core.init_batch(grp.inputs, grp.state, where[where[:, 0] == g, 1])
 
     @property
     def done(self) -> np.ndarray:
@@ -262,14 +298,14 @@ class BatchSimulation:
     def snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`Simulation.snapshot` of every run: (N, N_MEAS) measurements, (N, N_REF)
         references, (N, N_FIXED) true states, in batch order, one compiled call a group."""
-        n = len(self)
-        meas, ref, x = np.empty((n, core.N_MEAS)), np.empty((n, core.N_REF)), np.empty((n, core.N_FIXED))
+        shapes = (core.N_MEAS, core.N_REF, core.N_FIXED)
+        out = [np.empty((len(self), k)) for k in shapes]
         for g in self._groups:
-            m = len(g.members)
-            gm, gr, gx = np.empty((m, core.N_MEAS)), np.empty((m, core.N_REF)), np.empty((m, core.N_FIXED))
-            core.snapshot_batch(g.kernels[3], g.inputs, g.cfg, g.state, gm, gr, gx)
-            meas[g.members], ref[g.members], x[g.members] = gm, gr, gx
-        return meas, ref, x
+            parts = [np.empty((len(g.members), k)) for k in shapes]
+            core.snapshot_batch(g.kernels[3], g.inputs, g.cfg, g.state, *parts)
+            for o, p in zip(out, parts):
+                o[g.rows] = p
+        return tuple(out)
 
     @property
     def verdict(self) -> list[str]:
@@ -279,7 +315,7 @@ class BatchSimulation:
     def _per_run(self, fn, dtype) -> np.ndarray:
         out = np.zeros(len(self), dtype=dtype)
         for g in self._groups:
-            out[g.members] = fn(g)
+            out[g.rows] = fn(g)
         return out
 
     def advance(self, n_steps: int, hold_commands_deg=None) -> None:

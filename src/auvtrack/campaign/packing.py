@@ -7,7 +7,7 @@ declares its *slot*, the entry of a kernel array its value lands in and the fact
 multiplied by on the way, the same arithmetic as the scenario's own packing:
 
 =============================  ==============================================
-``vehicle.coefficients.NAME``  ``coeff[NAME]``
+``vehicle.coefficients.NAME``  ``coeff[NAME]`` (rudder derivatives read per radian: · π/180)
 ``initial.FIELD``              ``x0[FIELD]`` (``psi_deg``, ``r_deg_per_T``: · π/180)
 ``noise.FIELD``                ``noise_std[FIELD]`` (the same)
 ``disturbances.K.fraction``    ``dist[rows of K, 1]`` · ``max_input_deg`` (bow, stern, both)
@@ -37,6 +37,7 @@ import numpy as np
 from ..config import ConfigError
 from ..controllers import Controller, SPRWarning
 from ..core.vehicle import COEFF_NAMES
+from ..vehicle import RUDDER_DERIVATIVES
 from ..simulate import KernelInputs, Scenario
 from .. import keys
 from . import paths
@@ -69,7 +70,8 @@ def slot(base: Scenario, path: str) -> Slot | None:
         if parts[2] in _FORCE_COEFFS and any(d.channel in _FORCE_CHANNELS
                                              for d in base.disturbances):
             return None
-        return Slot(path, "coeff", ((COEFF_NAMES.index(parts[2]),),), None)
+        per_rad = parts[2] in RUDDER_DERIVATIVES and base.vehicle.rudder_unit == "rad"
+        return Slot(path, "coeff", ((COEFF_NAMES.index(parts[2]),),), DEG if per_rad else None)
     if len(parts) == 2 and parts[0] == "initial" and parts[1] in _X0:
         i, scale = _X0[parts[1]]
         return Slot(path, "x0", ((i,),), scale)

@@ -30,8 +30,8 @@ from numba import prange
 from . import jit
 
 from .rng import draw_noise
-from .currents import (CS_STEP, CUR_GROUND_V, body_sway_of_current, current_active,
-                       current_at)
+from .currents import (CS_STEP, CUR_GROUND_V, N_CURRENT_STATE, body_sway_of_current,
+                       current_active, current_at)
 from .controllers import MCOS, MSIN, N_MEAS, N_SENSED
 from .reference import N_REF
 from .vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, plant_matrices, plant_rhs,
@@ -420,38 +420,59 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
         st.t_end[0] = t_end
 
 
-@jit
-def measurement(inp, cfg, st, meas):
-    """Fill ``meas`` with what a law evaluated at the run's next step would measure (noise
-    drawn as :func:`_steps` draws it, or the held noise between samples)."""
+N_SNAP_WORK = N_COEFF + N_MEAS + N_CURRENT_STATE  # scratch of a snapshot
+
+
+@jit(inline="always")
+def _measure_at_step(inp, cfg, st, meas, work):
+    """:func:`measurement` with ``work`` (N_SNAP_WORK floats) as its scratch: the noise,
+    the varied coefficients and the current's state are copied there, the run's own are
+    left untouched."""
     i = st.counters[C_STEP]
     t = i * cfg.dt
     u = inp.coeff[U]
     if _is_varied(inp.var):
-        cbuf = inp.coeff.copy()
+        cbuf = work[:N_COEFF]
         vary_coefficients(t, inp.coeff, inp.var, cbuf)
         u = cbuf[U]
-    noise = st.noise.copy()
+    noise = work[N_COEFF:N_COEFF + N_MEAS]
+    for j in range(N_MEAS):
+        noise[j] = st.noise[j]
     if cfg.hold_every == 0 or i % cfg.hold_every == 0:
         draw_noise(inp.noise_std, cfg.seed, inp.run_id, i, noise)
     cx = cy = 0.0
     cur = inp.act[ACT_CURRENT:]
     ground_v = False
     if cur.shape[0] > 0 and current_active(cur):
-        cx, cy = current_at(cur, cfg.seed, inp.run_id, i, cfg.dt, st.current.copy())
+        cur_state = work[N_COEFF + N_MEAS:]
+        for j in range(N_CURRENT_STATE):
+            cur_state[j] = st.current[j]
+        cx, cy = current_at(cur, cfg.seed, inp.run_id, i, cfg.dt, cur_state)
         ground_v = cur[CUR_GROUND_V] != 0.0
     measure(st.wx[W_STATE], noise, u, cx, cy, ground_v, meas)
+
+
+@jit
+def measurement(inp, cfg, st, meas):
+    """Fill ``meas`` with what a law evaluated at the run's next step would measure (noise
+    drawn as :func:`_steps` draws it, or the held noise between samples)."""
+    _measure_at_step(inp, cfg, st, meas, np.empty(N_SNAP_WORK))
+
+
+@jit(inline="always")
+def _snapshot_row(reference, inp, cfg, st, meas, ref, x, work):
+    _measure_at_step(inp, cfg, st, meas, work)
+    reference(st.counters[C_STEP] * cfg.dt, inp.sines, inp.offset, inp.breaks, inp.coefs,
+              inp.npieces, ref)
+    for j in range(N_FIXED):
+        x[j] = st.wx[W_STATE, j]
 
 
 @jit
 def snapshot(reference, inp, cfg, st, meas, ref, x):
     """The run at its next step: ``meas`` as a law would measure it (:func:`measurement`),
     ``ref`` the reference there, ``x`` the true plant and actuator state."""
-    measurement(inp, cfg, st, meas)
-    reference(st.counters[C_STEP] * cfg.dt, inp.sines, inp.offset, inp.breaks, inp.coefs,
-              inp.npieces, ref)
-    for j in range(N_FIXED):
-        x[j] = st.wx[W_STATE, j]
+    _snapshot_row(reference, inp, cfg, st, meas, ref, x, np.empty(N_SNAP_WORK))
 
 
 @jit(inline="always")
@@ -491,8 +512,18 @@ def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg,
                 _state_row(st, r), _out_row(out, r), n, external[r], ext_cmd[r])
 
 
+@jit(_nrt=False)  # borrows its caller's arrays: no reference counting of the shared rows
+def _snapshot_rows(reference, inp, cfg, st, meas, ref, x, work):
+    for r in range(meas.shape[0]):
+        _snapshot_row(reference, _run_row(inp, r), cfg, _state_row(st, r), meas[r], ref[r],
+                      x[r], work[r])
+
+
 @jit
 def snapshot_batch(reference, inp, cfg, st, meas, ref, x):
-    """:func:`snapshot` of every run of a stacked batch (row r into ``meas[r]`` ...)."""
-    for r in range(meas.shape[0]):
-        snapshot(reference, _run_row(inp, r), cfg, _state_row(st, r), meas[r], ref[r], x[r])
+    """:func:`snapshot` of every run of a stacked batch (row r into ``meas[r]`` ...).
+
+    One thread, ~0.15 µs a run: the rows' views are not reference counted and the scratch
+    is one allocation (a call of :func:`snapshot` a row, counting and copying, took 5 µs a
+    run). Starting and joining a parallel region costs more than that on a busy machine."""
+    _snapshot_rows(reference, inp, cfg, st, meas, ref, x, np.empty((meas.shape[0], N_SNAP_WORK)))

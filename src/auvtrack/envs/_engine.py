@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..campaign.batch import BatchSimulation
+from ..campaign.batch import BatchSimulation, thread_count
 from ..simulate import Simulation
 
 
@@ -43,13 +43,17 @@ class SingleEngine:
 
 
 class BatchEngine:
-    """N runs in one multi-threaded compiled call a step (a :class:`BatchSimulation`)."""
+    """N runs in one multi-threaded compiled call a step (a :class:`BatchSimulation`), their
+    inputs packed by the caller (``task.EpisodeInputs``). Threads: ``workers`` (None: all
+    cores), never more than there are runs (a thread without a run would only wait)."""
 
-    def __init__(self, scenarios, run_ids, workers: int | None = None):
-        self._bs = BatchSimulation(scenarios, save_every=0, workers=workers, run_ids=run_ids)
+    def __init__(self, base, n: int, workers: int | None = None):
+        workers = min(thread_count(workers), n)
+        self._bs = BatchSimulation([base] * n, save_every=0, workers=workers)
 
-    def reset(self, rows, scenarios, run_ids) -> None:
-        self._bs.reset(rows, scenarios, run_ids)
+    def reset(self, rows, inputs) -> None:
+        """Start runs ``rows`` afresh on the stacked kernel ``inputs`` (their run ids too)."""
+        self._bs.reset(rows, inputs=inputs)
 
     def advance(self, n: int, commands_deg: np.ndarray) -> None:
         self._bs.advance(n, hold_commands_deg=commands_deg)

@@ -18,10 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from ..campaign import packing
+from ..campaign.batch import stack_inputs
 from ..campaign.spec import CampaignSpec, load_spec
+from ..core import sim as core
 from ..config import ConfigError, check
 from ..scenarios import load_scenario
-from ..simulate import Scenario
+from ..simulate import KernelInputs, Scenario
 
 DEFAULT_CONTROL_PERIOD = 0.05  # T
 OBS_BOUND = 100.0  # every scaled entry is clipped to [-OBS_BOUND, OBS_BOUND]
@@ -154,43 +157,80 @@ class Task:
         check_limited(sc, f"{self.label}: run {run_id}")
         return sc
 
+    def inputs(self, run_ids, values: dict | None = None) -> KernelInputs:
+        """The packed kernel inputs of runs ``run_ids`` (stacked on a leading axis; ``values``:
+        ``draw(run_ids)``, drawn here if not given): what ``scenarios(run_ids)`` would pack,
+        without a scenario per run; drawn values are refused (ConfigError) as the scenario
+        refuses them."""
+        run_ids = np.asarray(run_ids, dtype=np.int64)
+        if self.spec is None:
+            base = stack_inputs([self.base.kernel_inputs(0)])._asdict()
+            return KernelInputs(**{k: run_ids if k == "run_id" else
+                                   np.repeat(a, run_ids.size, axis=0) for k, a in base.items()})
+        values = self.draw(run_ids) if values is None else values
+        packing.validate(self.spec, run_ids, values)
+        inputs, _ = packing.stacked_inputs(self.spec, run_ids, values)
+        unlimited = np.flatnonzero(~np.isfinite(inputs.act[:, core.ACT_LIMIT]))
+        if unlimited.size:  # the scenario's own message
+            k = int(unlimited[0])
+            self.scenario(int(run_ids[k]), {key: v[k] for key, v in values.items()})
+        return inputs
+
     def scenarios(self, run_ids) -> list[Scenario]:
         values = self.draw(run_ids)
         return [self.scenario(r, {k: v[i] for k, v in values.items()})
                 for i, r in enumerate(run_ids)]
 
 
-class DrawCache:
-    """The spec's draws of the next ``block`` episodes of each of ``n`` environments, drawn
-    in one call when an environment runs out (a draw costs tens of µs per uncertain input
-    however many runs it covers; an episode needs one run)."""
+class EpisodeInputs:
+    """The kernel inputs of each environment's next episodes, packed ahead.
+
+    When environments run out, the spec's draws of their next episodes are drawn, packed
+    (``campaign.packing``: the Monte Carlo's slots, no scenario per run) and checked (the
+    scenario's own checks, a finite rudder limit) in one call for all of them. A call costs
+    about a millisecond, and a run ~0.2 ms to check and a few µs to pack: each call packs
+    about ``CALL_RUNS`` runs (at most ``block`` episodes of an environment, at least one)."""
+
+    CALL_RUNS = 64
 
     def __init__(self, task: Task, n: int, block: int = 32):
         self.task, self.block = task, block
         self.start = [None] * n  # (seed, first episode) of each environment's block
-        self.values: list[dict] = [{}] * n
+        self.rows: list = [None] * n  # its inputs, one KernelInputs row per episode
+        self.values: list[dict] = [{}] * n  # its drawn values, by input
 
-    def scenarios(self, rows, seeds, episodes) -> list[Scenario]:
-        if self.task.spec is None:
-            return [self.task.base] * len(rows)
+    def inputs(self, rows, seeds, episodes) -> KernelInputs:
+        """The stacked inputs of episode ``episodes[k]`` of seed ``seeds[k]`` for each
+        environment ``rows[k]``, in that order."""
         stale = [k for k, (i, s, e) in enumerate(zip(rows, seeds, episodes))
                  if self.start[i] is None or self.start[i][0] != s
-                 or not 0 <= e - self.start[i][1] < self.block]
+                 or not 0 <= e - self.start[i][1] < len(self.rows[i])]
         if stale:
-            ids = [episode_run_id(seeds[k], episodes[k] + j) for k in stale
-                   for j in range(self.block)]
-            drawn = self.task.draw(ids)
-            for m, k in enumerate(stale):
-                i = rows[k]
-                self.start[i] = (seeds[k], episodes[k])
-                part = slice(m * self.block, (m + 1) * self.block)
-                self.values[i] = {key: v[part] for key, v in drawn.items()}
-        out = []
-        for i, s, e in zip(rows, seeds, episodes):
-            j = e - self.start[i][1]
-            values = {key: v[j] for key, v in self.values[i].items()}
-            out.append(self.task.scenario(episode_run_id(s, e), values))
-        return out
+            self._refill([rows[k] for k in stale], [seeds[k] for k in stale],
+                         [episodes[k] for k in stale])
+        return stack_inputs([self.rows[i][e - self.start[i][1]]
+                             for i, e in zip(rows, episodes)])
+
+    def scenario(self, i: int, seed: int | None, episode: int) -> Scenario:
+        """The scenario of environment ``i``'s episode (built on request: the same inputs;
+        before its first episode, the task's base)."""
+        if self.start[i] is None:
+            return self.task.base
+        j = episode - self.start[i][1]
+        values = {key: v[j] for key, v in self.values[i].items()}
+        return self.task.scenario(episode_run_id(seed, episode), values)
+
+    def _refill(self, rows, seeds, episodes) -> None:
+        m = max(1, min(self.block, -(-self.CALL_RUNS // len(rows))))
+        ids = np.array([episode_run_id(s, e + j) for s, e in zip(seeds, episodes)
+                        for j in range(m)], dtype=np.int64)
+        values = self.task.draw(ids)
+        packed = self.task.inputs(ids, values)
+        for k, (i, s, e) in enumerate(zip(rows, seeds, episodes)):
+            self.start[i] = (s, e)
+            part = range(k * m, (k + 1) * m)
+            self.rows[i] = [KernelInputs(*(a[j] for a in packed)) for j in part]
+            self.values[i] = {key: v[k * m:(k + 1) * m] for key, v in values.items()}
 
 
 def check_limited(sc: Scenario, label: str) -> None:

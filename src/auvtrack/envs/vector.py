@@ -45,9 +45,8 @@ class TrackingVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._workers = workers
         self._seeds = EpisodeSeeds(self.num_envs)
-        self._draws = T.DrawCache(self.task, self.num_envs)
+        self._episodes = T.EpisodeInputs(self.task, self.num_envs)
         self._engine: BatchEngine | None = None
-        self._scenarios = [self.task.base] * self.num_envs
         self._limit = np.ones(self.num_envs)
         self._rate_limited = np.zeros(self.num_envs, dtype=bool)
         self._ended = np.zeros(self.num_envs, dtype=bool)
@@ -57,19 +56,16 @@ class TrackingVectorEnv(VectorEnv):
     def _start(self, rows: np.ndarray, seeds) -> dict[str, Any]:
         """New episodes in ``rows`` (``seeds``: a seed or None per row); their reset infos."""
         rng = self.np_random
-        run_ids = np.array([self._seeds.next(int(i), s, rng) for i, s in zip(rows, seeds)],
+        rows = [int(i) for i in rows]
+        run_ids = np.array([self._seeds.next(i, s, rng) for i, s in zip(rows, seeds)],
                            dtype=np.int64)
-        scenarios = self._draws.scenarios([int(i) for i in rows],
-                                          [self._seeds.seed[i] for i in rows],
-                                          [self._seeds.episode[i] for i in rows])
-        for i, sc in zip(rows, scenarios):
-            self._scenarios[i] = sc
-        self._limit[rows] = [sc.rudders.limit_deg for sc in scenarios]
-        self._rate_limited[rows] = [sc.rudders.rate_limit_deg_per_T > 0 for sc in scenarios]
+        inputs = self._episodes.inputs(rows, [self._seeds.seed[i] for i in rows],
+                                       [self._seeds.episode[i] for i in rows])
+        self._limit[rows] = inputs.act[:, core.ACT_LIMIT]
+        self._rate_limited[rows] = inputs.act[:, core.ACT_RATE] > 0
         if self._engine is None:
-            self._engine = BatchEngine(scenarios, run_ids, self._workers)
-        else:
-            self._engine.reset(rows, scenarios, run_ids)
+            self._engine = BatchEngine(self.task.base, self.num_envs, self._workers)
+        self._engine.reset(rows, inputs)
         self._ended[rows] = False
         return {"t_T": 0.0, "run_id": run_ids}
 
@@ -188,8 +184,9 @@ class TrackingVectorEnv(VectorEnv):
 
     @property
     def scenarios(self) -> list:
-        """Each environment's current episode scenario."""
-        return list(self._scenarios)
+        """Each environment's current episode scenario (built on request)."""
+        return [self._episodes.scenario(i, self._seeds.seed[i], self._seeds.episode[i])
+                for i in range(self.num_envs)]
 
     def close_extras(self, **kwargs):
         self._engine = None
