@@ -9,20 +9,22 @@ seed's laws leave the trajectory in the transient; the policy here is
 
 20 numbers (K: 2 x 9 on the errors, their rates and the reference's terms of the
 observation of ``auvtrack.envs``, k0: 2; the rudder positions are left out, so the same law
-runs as an ordinary controller in ``auvtrack run``), found by augmented
+runs as a plain-Python law of ``auvtrack run``: ``examples/learned_policy.py``), found by augmented
 random search (Mania et al. 2018, "ARS V1-t") in plain numpy: each iteration perturbs the
 parameters along ``directions`` random directions, flies both signs on the same
 ``episodes`` seeds (common random numbers) in one TrackingVectorEnv, and steps along the
 best directions' return differences.
 
-    python examples/train_policy.py --workers 1 --out policy/   # 155 s at a load of 10
+    python examples/train_policy.py --workers 1 --out policy/   # trained in 85 s at a load of 13
     python examples/train_policy.py --iterations 5 --out /tmp/p
 
 It writes policy.json (the gains) and evaluation.json: the learned policy's mean return over
-32 evaluation episodes in the environment beside the zero policy's, then the learned law
-flown through auvtrack's plain-Python law path (``auvtrack.python_law.simulate_python``)
-beside the seed's three compiled laws on the same 32 scenarios, each scored with the
-environment's reward.
+32 evaluation episodes in the environment beside the zero policy's; the learned law
+(``learned_policy.LearnedPolicy`` on policy.json) flown through auvtrack's plain-Python law
+path (``auvtrack.python_law.simulate_python``) beside the seed's three compiled laws on the
+same 32 scenarios, each scored with the environment's reward; and ``auvtrack run
+--python-law examples/learned_policy.py:LearnedPolicy`` from the seed's x0 beside
+``auvtrack run`` of the seed's three laws with the same settings.
 """
 from __future__ import annotations
 
@@ -32,14 +34,16 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from auvtrack.controllers import Controller, Kernels, kernel
 from auvtrack.envs import TrackingVectorEnv
 from auvtrack.envs.task import OBS_NAMES
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from learned_policy import LearnedPolicy  # noqa: E402  (examples/learned_policy.py)
 
 N_FEATURES = 9  # obs[:9]: errors, rates, reference terms (not the rudder positions)
 
@@ -159,94 +163,29 @@ def score(result, task) -> float:
     return float(r)
 
 
-class LearnedLaw:
-    """The trained policy as a plain-Python law (``auvtrack.python_law``): the observation
-    rebuilt from the measurement and the reference in their user units."""
-
-    def __init__(self, theta: np.ndarray):
-        self.gain, self.bias = theta[:, :N_FEATURES], theta[:, N_FEATURES]
-
-    def __call__(self, t_T, m, ref, act):
-        rad = np.pi / 180
-        obs = np.array([m.y_L - ref.y_d_L, m.ydot_U - ref.ydot_d_U,
-                        (m.psi_deg - ref.psi_d_deg) * rad,
-                        (m.r_deg_per_T - ref.psidot_d_deg_per_T) * rad, ref.ydot_d_U,
-                        ref.yddot_d_U_per_T, ref.psi_d_deg * rad, ref.psidot_d_deg_per_T * rad,
-                        ref.psiddot_d_deg_per_T2 * rad])
-        a = np.clip(self.gain @ np.clip(obs, -100, 100) + self.bias, -1.0, 1.0)
-        return a * act.limit_deg
-
-
-@kernel
-def _clip(x, bound):
-    return min(bound, max(-bound, x))
-
-
-@kernel
-def linear_command(t, meas, ref, cp, cs):
-    """The learned policy as a compiled law: cp = [K (2 x 9, row-major), k0 (2), limit]."""
-    f0 = _clip(meas[1] - ref[0], 100.0)
-    f1 = _clip(meas[5] - ref[1], 100.0)
-    f2 = _clip(meas[2] - ref[3], 100.0)
-    f3 = _clip(meas[4] - ref[4], 100.0)
-    f4, f5, f6 = _clip(ref[1], 100.0), _clip(ref[2], 100.0), _clip(ref[3], 100.0)
-    f7, f8 = _clip(ref[4], 100.0), _clip(ref[5], 100.0)
-    a_s = (cp[18] + cp[0] * f0 + cp[1] * f1 + cp[2] * f2 + cp[3] * f3 + cp[4] * f4
-           + cp[5] * f5 + cp[6] * f6 + cp[7] * f7 + cp[8] * f8)
-    a_b = (cp[19] + cp[9] * f0 + cp[10] * f1 + cp[11] * f2 + cp[12] * f3 + cp[13] * f4
-           + cp[14] * f5 + cp[15] * f6 + cp[16] * f7 + cp[17] * f8)
-    return _clip(a_s, 1.0) * cp[20], _clip(a_b, 1.0) * cp[20]
-
-
-@dataclass(frozen=True)
-class LinearPolicy(Controller):
-    """The learned policy as an ordinary auvtrack law (``kind = "train_policy:LinearPolicy"``
-    with this file's folder on PYTHONPATH): ``gain`` 2 x 9 row-major, ``bias`` 2,
-    ``limit_deg`` the rudder limit the actions are fractions of."""
-
-    gain: tuple[float, ...] = (0.0,) * 18
-    bias: tuple[float, float] = (0.0, 0.0)
-    limit_deg: float = 30.0
-
-    kernels = Kernels(linear_command)
-
-    def params(self) -> np.ndarray:
-        return np.array([*self.gain, *self.bias, self.limit_deg])
-
-
-def run_with_cli(theta: np.ndarray, out: Path) -> dict:
-    """``auvtrack run`` on the §4.1 task from the seed's x0 with the learned law (a scenario
-    file naming LinearPolicy) and with the seed's three laws: their metrics."""
+def run_with_cli(out: Path) -> dict:
+    """``auvtrack run`` on the §4.1 task from the seed's x0 = [0, 30 deg]: the learned law
+    through the plain-Python law path (``--python-law examples/learned_policy.py:
+    LearnedPolicy``, reading ``out/policy.json``) and the seed's three compiled laws, with
+    the same settings. Each run's record (``auvtrack run --json``) and how it was made."""
     import subprocess
 
-    sets = ["rudders.limit_deg=30", "settings.t_final=20", "settings.control_period=0.05",
-            "settings.max_error_y=5", "settings.max_error_psi_deg=90"]
-    lines = ['name = "learned-linear-policy"',
-             'description = "the linear policy of examples/train_policy.py, seed §4.1 reference"',
-             "[controller]", 'kind = "train_policy:LinearPolicy"',
-             f"gain = {theta[:, :N_FEATURES].ravel().tolist()}",
-             f"bias = {theta[:, N_FEATURES].tolist()}", "limit_deg = 30.0",
-             "[reference]", 'kind = "sines"', "y = [{ amplitude = 2.0, omega = 1.0 }]",
-             "psi = [{ amplitude_rad = 1.0, omega = 2.0, phase_deg = 90.0 }]",
-             "[initial]", "y = 0.0", "psi_deg = 30.0"]
-    scenario = out / "learned.toml"
-    scenario.write_text("\n".join(lines) + "\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(Path(__file__).resolve().parent), os.environ.get("PYTHONPATH", "")])}
-    metrics = {}
-    for name, source in (("learned linear policy", str(scenario)), ("seed-ct law", "seed-ct"),
-                         ("seed-adaptive law", "seed-adaptive"),
-                         ("seed-sliding law", "seed-sliding")):
-        cmd = [sys.executable, "-m", "auvtrack", "run", "--scenario", source, "--json"]
-        for s in sets:
-            cmd += ["--set", s]
+    law = f"{HERE / 'learned_policy.py'}:LearnedPolicy"
+    env = {**os.environ, "AUVTRACK_POLICY": str(out / "policy.json")}
+    sets = [a for s in SPEC["set"] for a in ("--set", s)]
+    records = {}
+    for name, source, extra in (("learned linear policy", "seed-ct", ["--python-law", law]),
+                                ("seed-ct law", "seed-ct", []),
+                                ("seed-adaptive law", "seed-adaptive", []),
+                                ("seed-sliding law", "seed-sliding", [])):
+        cmd = [sys.executable, "-m", "auvtrack", "run", "--scenario", source, "--json",
+               *sets, *extra]
         done = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if done.returncode != 0:
-            raise RuntimeError(f"auvtrack run {source}: {done.stderr.strip()}")
-        m = json.loads(done.stdout)
-        metrics[name] = {k: m.get(k) for k in ("verdict", "rms_error_y_L", "rms_error_psi_deg",
-                                               "max_abs_rudder_cmd_deg", "t_end_T")}
-    return metrics
+            raise RuntimeError(f"{' '.join(cmd[1:])}: {done.stderr.strip()}")
+        records[name] = json.loads(done.stdout)
+        records[name]["made_with"] = " ".join(["auvtrack", *cmd[3:]])
+    return records
 
 
 def compare(theta: np.ndarray, episodes: int = EVAL_EPISODES) -> dict:
@@ -262,7 +201,7 @@ def compare(theta: np.ndarray, episodes: int = EVAL_EPISODES) -> dict:
     task, scenarios = evaluation_scenarios(episodes)
     saving = dataclasses.replace(task.base.settings, save_every=task.hold_steps)
     scenarios = [dataclasses.replace(sc, settings=saving) for sc in scenarios]
-    law = LearnedLaw(theta)
+    law = LearnedPolicy(theta[:, :N_FEATURES], theta[:, N_FEATURES])
     results = {"learned linear policy": [simulate_python(sc, law) for sc in scenarios]}
     for name in ("seed-ct", "seed-adaptive", "seed-sliding"):
         with warnings.catch_warnings():  # the seed's adaptive gains: its SPR warning, known
@@ -325,7 +264,7 @@ def main(argv=None) -> int:
               "environment": {"learned linear policy": float(learned.mean()),
                               "zero policy": float(zero.mean())},
               "laws": laws}
-    report["auvtrack_run"] = run_with_cli(theta, args.out)
+    report["auvtrack_run"] = run_with_cli(args.out)
     (args.out / "evaluation.json").write_text(json.dumps(report, indent=1))
     print(f"mean return over {EVAL_EPISODES} evaluation episodes (30 deg rudders): learned "
           f"policy {learned.mean():.2f} in the environment, zero policy {zero.mean():.2f}")
@@ -336,7 +275,7 @@ def main(argv=None) -> int:
         print(f"{name:24s} {m['mean_return']:12.2f} {m['stable_runs']:4d}/{EVAL_EPISODES} "
               f"{fmt(m['mean_rms_error_y_L_of_stable'], '11.4f')} "
               f"{fmt(m['mean_rms_error_psi_deg_of_stable'], '15.3f')}")
-    print(f"auvtrack run, the seed's x0 = [0, 30 deg] (scenario {args.out / 'learned.toml'}):")
+    print("auvtrack run, the seed's x0 = [0, 30 deg], 30 deg rudders:")
     for name, m in report["auvtrack_run"].items():
         fmt = lambda v, f: format(v, f) if v is not None else "-"  # noqa: E731
         print(f"  {name:24s} {m['verdict']:10s} rms y~ {fmt(m['rms_error_y_L'], '.4f')} L, "

@@ -235,12 +235,15 @@ def _example():
     spec = importlib.util.spec_from_file_location("train_policy",
                                                   ROOT / "examples" / "train_policy.py")
     mod = importlib.util.module_from_spec(spec)
-    sys.modules["train_policy"] = mod  # its dataclass (the compiled law) looks itself up
     spec.loader.exec_module(mod)
     return mod
 
 
 def test_policy_search_improves_on_the_zero_policy():
+    import dataclasses
+
+    from auvtrack.python_law import simulate_python
+
     tp = _example()
     # one thread: 16 small runs gain nothing from two, and lose much on a busy machine
     theta, history = tp.train(10, directions=8, episodes=1, seed=0, workers=1)
@@ -251,6 +254,30 @@ def test_policy_search_improves_on_the_zero_policy():
     # search path (e.g. another machine's last bits) and is far above what chance gives:
     # the zero policy's returns over the 32 episodes have a standard error of the mean ~6.
     assert learned.mean() > zero.mean() + 150.0
+    # The same policy as a plain-Python law (examples/learned_policy.py, what `auvtrack run
+    # --python-law` flies), scored with the environment's reward: the environment's returns
+    # (the law's inputs make a deg -> rad round trip, a few ulp each).
+    task, scenarios = tp.evaluation_scenarios(4)
+    saving = dataclasses.replace(task.base.settings, save_every=task.hold_steps)
+    law = tp.LearnedPolicy(theta[:, :tp.N_FEATURES], theta[:, tp.N_FEATURES])
+    flown = [tp.score(simulate_python(dataclasses.replace(sc, settings=saving), law), task)
+             for sc in scenarios]
+    np.testing.assert_allclose(flown, learned[:4], rtol=1e-6)
+
+
+def test_learned_policy_reads_the_trained_gains(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("learned_policy",
+                                                  ROOT / "examples" / "learned_policy.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    gain = np.arange(18.0).reshape(2, 9) / 100
+    (tmp_path / "policy.json").write_text('{"gain": %s, "bias": [0.25, -0.5]}' % gain.tolist())
+    monkeypatch.setenv("AUVTRACK_POLICY", str(tmp_path / "policy.json"))
+    law = mod.LearnedPolicy()  # the zero-argument factory `auvtrack run --python-law` calls
+    assert np.array_equal(law.gain, gain) and np.array_equal(law.bias, [0.25, -0.5])
+    monkeypatch.setenv("AUVTRACK_POLICY", str(tmp_path / "missing.json"))
+    with pytest.raises(ValueError, match="missing.json.*train_policy.py"):
+        mod.LearnedPolicy()
 
 
 def test_readme_documents_the_observation_as_defined():
