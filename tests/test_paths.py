@@ -8,9 +8,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from auvtrack.actuators import Rudders
-from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque
+from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
 from auvtrack.core import guidance as kg
-from auvtrack.disturbances import StepDisturbance
+from auvtrack.currents import Current
 from auvtrack.heading import HeadingComputedTorque
 from auvtrack.paths import Lawnmower, Path, min_turn_radius, steady_turn_rudders_deg
 from auvtrack.simulate import Initial, Scenario, Settings, simulate
@@ -144,7 +144,7 @@ def frenet_rates(path, x, y, psi, u, v):
     meas = np.array([x, y, psi, v, 0.0, 0.0, math.cos(psi), math.sin(psi)])
     k = kg.active_segment(path.segments, len(path.segments), 0.0)
     s, *_ = kg.project(path.segments, k, x, y)
-    return kg.path_frame(meas, path.guidance_params(u, 0), path.segments, s)
+    return kg.path_frame(meas, path.guidance_params(u, 0), path.segments, s, 0.0, 0.0)
 
 
 def test_serret_frenet_rates_match_finite_differences_on_an_arc():
@@ -152,7 +152,7 @@ def test_serret_frenet_rates_match_finite_differences_on_an_arc():
     differences of the projection of a point moving at (u, v) in the body frame."""
     arc = Path(waypoints=((0, 0), (10, 0), (10, 10)), fillet_radius=4.0)
     x, y, psi, u, v = 8.5, 1.2, 0.6, 1.0, 0.15
-    e, e_dot, psi_r, kap, s, s_dot, chi, along = frenet_rates(arc, x, y, psi, u, v)
+    e, e_dot, psi_r, kap, s, s_dot, chi, along, _, _ = frenet_rates(arc, x, y, psi, u, v)
     assert kap == pytest.approx(0.25)
     h = 1e-6
     vx, vy = u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi)
@@ -170,7 +170,7 @@ def test_los_heading_derivatives_along_the_guided_motion(sigma):
 
     def rhs(t, z):
         e, yi = z
-        rel, _, _, yint_dot = kg.los_heading(e, 0.0, yi, delta, sigma, u)
+        rel, _, _, yint_dot = kg.los_heading(e, 0.0, yi, delta, sigma, u, 0.0)
         return [u * math.sin(rel), yint_dot]
 
     t = np.linspace(0.0, 6.0, 601)
@@ -178,7 +178,7 @@ def test_los_heading_derivatives_along_the_guided_motion(sigma):
     rows = []
     for e, yi in sol.y.T:
         e_dot = rhs(0, (e, yi))[0]
-        rows.append(kg.los_heading(e, e_dot, yi, delta, sigma, u)[:3])
+        rows.append(kg.los_heading(e, e_dot, yi, delta, sigma, u, 0.0)[:3])
     rel, rel_dot, rel_ddot = np.array(rows).T
     dt = t[1] - t[0]
     fd1 = (rel[2:] - rel[:-2]) / (2 * dt)
@@ -326,42 +326,72 @@ def test_line_of_sight_cross_track_error_decays_at_u_over_lookahead():
     assert abs(stiff_rate - 1 / delta) < 0.2 * abs(rate - 1 / delta)
 
 
-def steady_offset_prediction(sc, lam, delta):
-    """Proportional LOS under a constant sway force F, at rest on the path frame (v̇ = ṙ = 0,
-    r = 0): Eqs. (21)-(22) give v and the rudder; heading computed torque, blind to F, holds
-    ψ̃ = (M⁻¹F)_ψ/λ²; ė = 0 needs ψ_r = -atan(v/u), so e = Δ tan(atan(v/u) + ψ̃)."""
-    c = sc.vehicle.coefficients
-    m = c.model_matrices()
-    a, b, u = m["a"], m["b"], c.u
-    force = sc.kernel_inputs().dist[0, 1]
-    mass = np.array([[c.m - c.Y_vdot, c.m * c.x_G - c.Y_rdot],
-                     [c.m * c.x_G - c.N_vdot, c.I_z - c.N_rdot]])
-    push = np.linalg.solve(mass, [force, 0.0])
-    v, _ = np.linalg.solve(np.column_stack([u * a[:, 0], u * u * b[:, 0]]), -push)
-    return delta * math.tan(math.atan(v / u) + push[1] / lam ** 2)
+def los_offset_in_a_cross_current(c, speed, lam, delta, velocity):
+    """Steady cross-track error of proportional LOS + heading computed torque on a leg along
+    x in a constant current of ``speed`` U toward +y, derived from the model.
+
+    At rest in the path frame (v̇ = ṙ = 0, r = 0) Eqs. (21)-(22) give v_w = δ = 0 (sway
+    through the water: the vehicle flies straight through the water, a uniform current
+    needs no force). ė = u sin ψ + v_w cos ψ + V = 0 then gives the crab angle
+    ψ = -β, β = asin(V/u). δ = 0 in Eq. (29) solved for δ needs ν = a21 u v_m: the law
+    measures v_m = v_w = 0 through the water, or v_m = V cos β over ground, so it holds
+    ψ̃ = -a21 u v_m/λ². With ψ_d = ψ - ψ̃ = -atan(e/Δ): e = Δ tan(β + ψ̃) (= Δ tan β for a
+    water-track law)."""
+    u = c.u
+    beta = math.asin(speed / u)
+    v_meas = 0.0 if velocity == "water" else speed * math.cos(beta)
+    psi_err = -c.model_matrices()["a"][1, 0] * u * v_meas / lam ** 2
+    return delta * math.tan(beta + psi_err)
 
 
-def test_proportional_los_keeps_an_offset_in_a_cross_force_and_ilos_removes_it():
-    """A constant sideways force (the stand-in for a cross-current): proportional LOS settles
-    at the closed-form offset, integral LOS drives the tail's |e| below 1e-3 L."""
-    lam, delta = 2.0, 4.0
-    push = (StepDisturbance(channel="sway", fraction=0.1, t_start=0.0, t_end=1e9),)
+@pytest.mark.parametrize("velocity", ["water", "ground"])
+def test_proportional_los_keeps_an_offset_in_a_cross_current_and_ilos_removes_it(velocity):
+    """A constant cross-current of 0.1 U: proportional LOS settles at the closed-form offset
+    (Δ tan β through the water), integral LOS drives the tail's |e| below 1e-3 L and holds
+    the crab angle -β in its integral."""
+    lam, delta, speed = 2.0, 4.0, 0.1
+    cur = Current(speed_U=speed, direction_deg=90.0, velocity=velocity)
     tails = {}
     for guidance in ("los", "ilos"):
         path = Path(waypoints=((0, 0), (400, 0)), guidance=guidance, lookahead=delta)
         sc = path_scenario(HeadingComputedTorque(lam=lam, design=PHYSICAL.coefficients), path,
                            Initial(psi_deg=0.0), t_final=200.0, rudders=Rudders(limit_deg=30),
-                           disturbances=push)
+                           current=cur)
         r = simulate(sc)
         assert r.stable
         tails[guidance] = r.metrics["tail_max_cross_track_error_L"]
         if guidance == "los":
-            expected = steady_offset_prediction(sc, lam, delta)
-            assert abs(expected) > 0.01
+            expected = los_offset_in_a_cross_current(PHYSICAL.coefficients, speed, lam, delta,
+                                                     velocity)
             assert r.column("cross_track_error_L")[-1] == pytest.approx(expected, rel=1e-6)
         else:
-            assert abs(r.column("ilos_integral_T")[-1]) > 0.01  # the integral holds the crab
-    assert tails["ilos"] <= 1e-3 < tails["los"]
+            beta = math.asin(speed / PHYSICAL.coefficients.u)
+            assert r.column("psi_deg")[-1] == pytest.approx(-math.degrees(beta), abs=0.05)
+    assert tails["ilos"] <= 1e-3 < 0.3 < tails["los"]
+
+
+def test_fully_actuated_computed_torque_meets_a_cross_current_by_sideslip():
+    """Computed torque on a leg at 30° in a constant current (components V_t along, V_n
+    across the path): ÿ of Eq. (28) is unchanged by a constant current, so e and ψ - χ_p
+    still follow Eq. (8) in closed form, e from ė(0) = u sin ψ_r(0) + V_n over ground; at
+    rest the sideslip through the water is v = -V_n. The along-track state keeps up with
+    the projection when the current runs along the path."""
+    lam = (1.0, 1.5)
+    chi = math.radians(30.0)
+    path = Path(waypoints=((0, 0), (120 * math.cos(chi), 120 * math.sin(chi))))
+    cur = Current(speed_U=0.2, direction_deg=75.0)
+    v_n = 0.2 * math.sin(math.radians(75.0) - chi)
+    sc = path_scenario(ComputedTorque(lam=lam, design=PHYSICAL.coefficients), path,
+                       Initial(x=0.0, y=1.0, psi_deg=20.0), t_final=20.0, current=cur)
+    r = simulate(sc)
+    assert r.stable
+    psi_r0 = math.radians(20.0) - chi
+    e = closed_form(math.cos(chi), math.sin(psi_r0) + v_n, lam[0], r.t)
+    ep = closed_form(psi_r0, 0.0, lam[1], r.t)
+    assert np.max(np.abs(r.column("cross_track_error_L") - e)) < 1e-6
+    assert np.max(np.abs(np.radians(r.column("error_psi_deg")) - ep)) < 1e-6
+    assert r.column("v_U")[-1] == pytest.approx(-v_n, abs=1e-4)
+    assert np.max(np.abs(r.column("along_track_L") - r.controller_states[:, 0])) < 1e-6
 
 
 def test_path_metrics_agree_with_the_saved_series():
@@ -415,8 +445,11 @@ def test_batch_runs_paths_as_single_runs_do():
      "fillet_radius = 0.5 L is tighter than this vehicle turns within 67% of its 30 deg rudder "
      "limit: use at least 1.14 L"),
     (dict(reference=Path(waypoints=((0, 0), (20, 0)), guidance="tangent")),
-     "guidance = 'tangent' controls the sway and the heading"),
-    (dict(controller=ComputedTorque()), "steers by heading alone: it needs a heading law"),
+     "guidance = 'tangent' gives a heading law ('heading_computed_torque') no cross-track"),
+    (dict(controller=ComputedTorque(), reference=Path(waypoints=((0, 0), (20, 0)),
+                                                      guidance="ilos")),
+     "guidance = 'ilos' with a law on both rudders"),
+    (dict(controller=SlidingMode()), "it takes kind = 'computed_torque', not 'sliding'"),
     (dict(controller=AdaptiveComputedTorque(lam=(3.0, 3.0), phi=(1.0, 1.0)),
           reference=Path(waypoints=((0, 0), (20, 0)))), "does not take the adaptive law"),
 ])
@@ -498,7 +531,7 @@ initial.y = {dist = "uniform", low = -2.0, high = 2.0}
 
 def test_guidance_kernels_cite_what_they_implement():
     from auvtrack.core import heading as kh
-    for f in (kg.project, kg.path_frame, kg.guide_none, kg.guide_tangent, kg.guide_los,
+    for f in (kg.project, kg.path_frame, kg.guide_none, kg.guide_path,
               kg.los_heading, kh.heading_ct_command):
         doc = f.py_func.__doc__ or ""
         assert re.search(r"Eqs?\. \(\d+|§\d|Serret-Frenet|Børhaug|arc|line", doc), f.__name__
@@ -537,3 +570,132 @@ def test_time_reference_shaping_is_refused_for_a_path(capsys):
                  "reference.shaping=time_scale"]) == 2
     err = capsys.readouterr().err
     assert "a path is shaped by its fillet_radius" in err and err.count("\n") == 1
+
+
+# --- the LOS term on both rudders, heading PID and LQR, snapshots ---------------------
+
+def test_fully_actuated_los_term_keeps_eq_8_for_e_and_the_new_heading_error():
+    """guidance = "los" with computed torque: ψ_d = χ_p - atan(e/Δ). The sway channel is
+    untouched, so e follows Eq. (8) with λ1 exactly as with the bare tangent; ψ̈_d uses the
+    sway servo's ë = -2λ1 ė - λ1² e, exact on the model, so ψ̃ = ψ_r + atan(e/Δ) follows
+    Eq. (8) with λ2 from ψ̃(0) = ψ_r(0) + atan(e0/Δ), dψ̃/dt(0) = -(d/dt rel)(0) =
+    Δ ė0/(Δ² + e0²) (at rest, r0 = 0)."""
+    lam, delta = (1.0, 1.5), 3.0
+    chi = math.radians(30.0)
+    path = Path(waypoints=((0, 0), (80 * math.cos(chi), 80 * math.sin(chi))), guidance="los",
+                lookahead=delta)
+    sc = path_scenario(ComputedTorque(lam=lam, design=PHYSICAL.coefficients), path,
+                       Initial(x=0.0, y=1.0, psi_deg=20.0), t_final=10.0)
+    r = simulate(sc)
+    assert r.stable
+    psi_r0 = math.radians(20.0) - chi
+    e0, ed0 = math.cos(chi), math.sin(psi_r0)
+    e = closed_form(e0, ed0, lam[0], r.t)
+    ep = closed_form(psi_r0 + math.atan(e0 / delta), delta * ed0 / (delta ** 2 + e0 ** 2),
+                     lam[1], r.t)
+    assert np.max(np.abs(r.column("cross_track_error_L") - e)) < 1e-6
+    assert np.max(np.abs(np.radians(r.column("error_psi_deg")) - ep)) < 1e-6
+    psi_r = np.radians(r.column("psi_deg") - r.column("path_heading_deg"))
+    assert np.max(np.abs(psi_r - (ep - np.arctan(e / delta)))) < 1e-6
+
+
+def heading_loop_matrix(c, delta, rudder_row):
+    """d/dt [e, ψ, v, r] of proportional LOS on a leg along x linearized at e = ψ = v = r = 0
+    (Eqs. 21-25, ψ_d = -e/Δ, ψ̇_d = -ė/Δ, ψ̈_d = u ė/Δ² from the guided motion), the
+    combined stern rudder δ = rudder_row(ψ_d, ψ̇_d, ψ̈_d) · [e, ψ, v, r]."""
+    m = c.model_matrices()
+    a, b, u = m["a"], m["b"], c.u
+    e_dot = np.array([0.0, u, 1.0, 0.0])
+    e_row = np.array([1.0, 0, 0, 0])
+    rudder = rudder_row(-e_row / delta, -e_dot / delta, u * e_dot / delta ** 2)
+    return np.array([e_dot, [0, 0, 0, 1.0],
+                     u * np.array([0, 0, a[0, 0], a[0, 1]]) + u * u * b[0, 0] * rudder,
+                     u * np.array([0, 0, a[1, 0], a[1, 1]]) + u * u * b[1, 0] * rudder])
+
+
+def test_line_of_sight_drives_the_heading_lqr_at_its_linearized_rate():
+    """LOS + heading LQR (K from python-control), small errors: e decays as e^(-σt) with σ
+    the slowest pole of the linearized loop (independent: the matrix built from Eqs.
+    21-25, the gains and the LOS angle), to 1e-3, near u/Δ."""
+    from auvtrack.heading import HeadingLQR
+    c, delta = PHYSICAL.coefficients, 10.0
+    law = HeadingLQR(design=c)
+    k = law.design_gains()[0].ravel()
+    m, u = c.model_matrices(), c.u
+    psi, v, r_ = (np.eye(4)[i] for i in (1, 2, 3))
+
+    def rudder(psi_d, psi_d_dot, psi_d_ddot):
+        ff = (psi_d_ddot - m["a"][1, 1] * u * psi_d_dot) / (m["b"][1, 0] * u * u)
+        return ff - (k[0] * (psi - psi_d) + k[1] * v + k[2] * (r_ - psi_d_dot))
+
+    path = Path(waypoints=((0, 0), (200, 0)), guidance="los", lookahead=delta)
+    res = simulate(path_scenario(law, path, Initial(y=0.1, psi_deg=0.0), t_final=60.0,
+                                 rudders=Rudders(limit_deg=30)))
+    assert res.stable
+    e, t = res.column("cross_track_error_L"), res.t
+    window = (t > 15) & (t < 50)
+    rate = -np.polyfit(t[window], np.log(np.abs(e[window])), 1)[0]
+    poles = np.linalg.eigvals(heading_loop_matrix(c, delta, rudder))
+    assert rate == pytest.approx(-max(poles.real), rel=1e-3)
+    assert rate == pytest.approx(u / delta, rel=0.1)
+
+
+@pytest.mark.parametrize("velocity", ["water", "ground"])
+def test_heading_pid_under_los_and_ilos_in_a_cross_current(velocity):
+    """Heading PID: its integral removes the steady heading error whatever sway it measures,
+    so proportional LOS settles at e = Δ tan β (β = asin(V/u), the crab angle) in both
+    measurement modes; ILOS drives the tail's |e| below 1e-3 L."""
+    from auvtrack.heading import HeadingPID
+    delta, speed = 4.0, 0.1
+    cur = Current(speed_U=speed, direction_deg=90.0, velocity=velocity)
+    law = HeadingPID(design=PHYSICAL.coefficients)
+    tails = {}
+    for guidance in ("los", "ilos"):
+        path = Path(waypoints=((0, 0), (400, 0)), guidance=guidance, lookahead=delta)
+        r = simulate(path_scenario(law, path, Initial(psi_deg=0.0), t_final=200.0,
+                                   rudders=Rudders(limit_deg=30), current=cur))
+        assert r.stable
+        tails[guidance] = r.metrics["tail_max_cross_track_error_L"]
+        if guidance == "los":
+            expected = delta * math.tan(math.asin(speed / PHYSICAL.coefficients.u))
+            assert r.column("cross_track_error_L")[-1] == pytest.approx(expected, rel=1e-6)
+    assert tails["ilos"] <= 1e-3 < 0.3 < tails["los"]
+
+
+def test_heading_pid_error_obeys_its_third_order_polynomial():
+    """On the exact model the heading PID gives ψ̃''' + k_d ψ̃̈ + k_p ψ̃̇ + k_i ψ̃ = 0: with
+    the path's tangent as reference (a leg, LOS far ahead: Δ huge) ψ̃ is the solution of that
+    linear ODE from ψ̃(0), ψ̃'(0) = 0, ψ̃''(0) from the law at t = 0 (scipy DOP853)."""
+    from auvtrack.heading import HeadingPID
+    law = HeadingPID(kp=3.0, ki=1.0, kd=3.0, design=PHYSICAL.coefficients)
+    path = Path(waypoints=((0, 0), (200, 0)), guidance="los", lookahead=1e9)
+    r = simulate(path_scenario(law, path, Initial(psi_deg=10.0), t_final=10.0))
+    ep0 = math.radians(10.0)
+    sol = solve_ivp(lambda t, z: [z[1], z[2], -3.0 * z[2] - 3.0 * z[1] - 1.0 * z[0]],
+                    (0, 10), [ep0, 0.0, -3.0 * ep0], t_eval=r.t, rtol=1e-12, atol=1e-14,
+                    method="DOP853")
+    assert np.max(np.abs(np.radians(r.column("error_psi_deg")) - sol.y[0])) < 1e-6
+
+
+def test_snapshot_of_a_path_run_is_what_the_law_sees():
+    """On a path, Simulation.snapshot gives the measurement in the path frame (e = y on a
+    leg along x) and the guidance's reference: ψ_d - χ_p = -atan(e/Δ) (proportional LOS),
+    ψ̇_d = -Δ ė/(Δ² + e²), the same reference the run saves at that step."""
+    from auvtrack.core import controllers as kc
+    from auvtrack.scenarios import load_scenario
+    from auvtrack.simulate import Simulation
+    sc = load_scenario("path-straight-los", ["settings.save_every=1", "current.speed_U=0.1",
+                                             "current.direction_deg=60"])
+    saved = simulate(sc)
+    sim = Simulation(sc)
+    sim.advance(700)
+    meas, ref, x = sim.snapshot()
+    delta, (cx, cy) = sc.reference.lookahead, sc.current.velocity_U()
+    e = x[1]
+    e_dot = math.sin(x[2]) + x[3] * math.cos(x[2]) + cy  # u = 1 U, over ground
+    assert (meas[kc.MY], meas[kc.MPSI], meas[kc.MYDOT]) == pytest.approx((e, x[2], e_dot),
+                                                                         abs=1e-12)
+    assert ref[3] == pytest.approx(-math.atan(e / delta), abs=1e-12)
+    assert ref[4] == pytest.approx(-delta * e_dot / (delta ** 2 + e ** 2), abs=1e-12)
+    assert abs(ref[3]) > 0.01
+    assert np.allclose(np.radians(saved.references[700, 3:5]), ref[3:5], atol=1e-12)

@@ -76,7 +76,9 @@ BUILTIN = {"computed_torque": "auvtrack.controllers:ComputedTorque",
            "sliding": "auvtrack.controllers:SlidingMode",
            "lqr": "auvtrack.baselines:LQR",
            "pid": "auvtrack.baselines:PID",
-           "heading_computed_torque": "auvtrack.heading:HeadingComputedTorque"}
+           "heading_computed_torque": "auvtrack.heading:HeadingComputedTorque",
+           "heading_pid": "auvtrack.heading:HeadingPID",
+           "heading_lqr": "auvtrack.heading:HeadingLQR"}
 
 
 def kernel(fn=None, **options):

@@ -4,11 +4,14 @@ A :class:`Path` is x-y waypoints (in L) joined by straight legs, each corner rou
 circular-arc fillet of radius ``fillet_radius`` (or a :class:`Lawnmower` survey pattern
 that makes the waypoints). ``guidance`` says how a law follows it (``core.guidance``):
 
-- ``"tangent"``: fully actuated (two rudders, the seed's laws): the sway output is the
-  cross-track error e (reference 0), the heading output the path's tangent;
-- ``"los"`` / ``"ilos"``: heading-only (a heading law, the sway left free): the desired
-  heading is the line-of-sight heading χ_p - atan((e + σ y_int)/Δ), proportional (σ = 0)
-  or integral (σ = ``integral_gain``), with lookahead Δ = ``lookahead``.
+- a law on both rudders (the seed's computed torque and sliding control, the two-rudder
+  LQR and PID), fully actuated: the sway output is the cross-track error e (reference 0),
+  the heading output the path's tangent (``"tangent"``), or with ``"los"`` the tangent
+  plus the line-of-sight angle below (computed torque only). The adaptive law is refused.
+- a heading law (``heading_computed_torque``, ``heading_pid``, ``heading_lqr``; one rudder
+  or two used as one, the sway left free), ``"los"`` / ``"ilos"``: the desired heading is
+  the line-of-sight heading χ_p - atan((e + σ y_int)/Δ), proportional (σ = 0) or integral
+  (σ = ``integral_gain``), with lookahead Δ = ``lookahead``.
 
 The time-domain reference of the other kinds is zero here: the guidance stage replaces it.
 """
@@ -22,7 +25,7 @@ from typing import Literal
 import numpy as np
 
 from .config import check, positive
-from .controllers import AdaptiveComputedTorque
+from .controllers import AdaptiveComputedTorque, ComputedTorque
 from .core import guidance as core
 from .core import reference as core_reference
 from .references import Reference, _empty_spline
@@ -204,46 +207,61 @@ class Path(Reference):
         """Arc length (L) from the first waypoint to the last."""
         return float(self._built[1][-1])
 
-    @property
-    def heading_only(self) -> bool:
-        return self.guidance != "tangent"
-
     def pack(self):
         return (np.zeros((2, 1, 3)), np.zeros(2), *_empty_spline())
 
     # --- guidance stage ------------------------------------------------------------
-    @property
-    def guidance_kernel(self):
-        return core.guide_los if self.heading_only else core.guide_tangent
+    guidance_kernel = staticmethod(core.guide_path)
 
-    def guidance_params(self, u: float, g0: int) -> np.ndarray:
-        """``core.guidance`` parameters for forward speed u (U), guidance state at Z[g0:]."""
+    def guidance_params(self, u: float, g0: int, sway_pole: float = 0.0,
+                        ground_v: bool = False) -> np.ndarray:
+        """``core.guidance`` parameters for forward speed u (U), guidance state at Z[g0:],
+        the sway law's pole λ_e (0: sway free, heading only) and whether the law measures
+        the sway over ground."""
         sigma = self.integral_gain if self.guidance == "ilos" else 0.0
         out = np.zeros(core.N_GP)
         out[[core.GP_NSEG, core.GP_LOOKAHEAD, core.GP_SIGMA, core.GP_U, core.GP_G0,
-             core.GP_LENGTH]] = (len(self.segments), self.lookahead, sigma, u, g0, self.length)
+             core.GP_LENGTH, core.GP_GROUND_V, core.GP_SWAY_POLE, core.GP_LOS]] = (
+            len(self.segments), self.lookahead, sigma, u, g0, self.length, float(ground_v),
+            sway_pole, float(self.guidance != "tangent"))
         return out
 
     def guidance_inputs(self, scenario, n_cs: int):
         """(guidance parameters, segments, initial guidance state) of ``scenario``, whose law
-        state has ``n_cs`` entries; checks that its law and rudders can follow the path."""
+        state has ``n_cs`` entries; checks that its law and rudders can follow the path.
+
+        A heading law (``heading_only``) steers by the LOS/ILOS heading with the sway free.
+        A law on both rudders holds e at 0 by the sway and the heading at the tangent; with
+        ``guidance = "los"`` the LOS angle is added to the tangent, which only computed
+        torque takes (its ψ̈_d uses computed torque's sway servo for ë). The adaptive law is
+        refused: its regressor W needs the accelerations in the path frame.
+        """
         ctl = scenario.controller
         heading_law = bool(getattr(ctl, "heading_only", False))
-        if self.heading_only:
-            check(heading_law, f"guidance = {self.guidance!r} steers by heading alone: it needs "
-                  f"a heading law (kind = 'heading_computed_torque'), not {ctl.kind!r}")
+        sway_pole = 0.0
+        if heading_law:
+            check(self.guidance != "tangent", f"guidance = 'tangent' gives a heading law "
+                  f"({ctl.kind!r}) no cross-track correction (the sway is free): use "
+                  "guidance = 'los' or 'ilos'")
         else:
-            check(not heading_law, "guidance = 'tangent' controls the sway and the heading: "
-                  f"it needs a law on both rudders, not {ctl.kind!r} (or use guidance = 'los')")
             check(not isinstance(ctl, AdaptiveComputedTorque),
                   "path following does not take the adaptive law: its regressor W needs the "
                   "accelerations in the path frame")
+            check(self.guidance != "ilos", "guidance = 'ilos' with a law on both rudders: "
+                  "the sway law already holds the cross-track error at 0; use 'tangent' or "
+                  "'los' (or a heading law)")
+            if self.guidance == "los":
+                check(isinstance(ctl, ComputedTorque), "guidance = 'los' on both rudders adds "
+                      "the LOS angle to the tangent with computed torque's sway servo: it "
+                      f"takes kind = 'computed_torque', not {ctl.kind!r} (or use 'tangent')")
+                sway_pole = float(ctl.lam[0])
         c = scenario.vehicle.coefficients
         self.check_turns(c, scenario.rudders.limit_deg,
                          getattr(ctl, "allocation", None) if heading_law else None)
         x0 = scenario.initial.as_array()
-        return (self.guidance_params(c.u, n_cs), self.segments,
-                self.initial_guidance_state(x0[0], x0[1]))
+        gp = self.guidance_params(c.u, n_cs, sway_pole,
+                                  scenario.current.velocity == "ground")
+        return gp, self.segments, self.initial_guidance_state(x0[0], x0[1])
 
     def result_columns(self, result, cols: dict) -> dict:
         """Path-frame columns of a run: cross-track error, along-track position, the path's

@@ -494,9 +494,23 @@ class Simulation:
         """The run at its next step, in the equations' units: the measurement a law would
         see (``core.controllers`` layout, noise included), the reference there
         (``core.reference`` layout) and the true plant + actuator state
-        (x, y, ψ, v, r, δs, δb). Arrays, for callers that step many times (environments)."""
+        (x, y, ψ, v, r, δs, δb). Arrays, for callers that step many times (environments).
+
+        On a path both are what the law sees after the guidance stage: the measurement in
+        the path frame (y → e, ẏ → ė, ψ → ψ_r) and the guidance's reference (e_d = 0, the
+        desired heading relative to the path and its rates), as at the step's first RK4
+        stage."""
         meas, ref, x = np.empty(core.N_MEAS), np.empty(core.N_REF), np.empty(core.N_FIXED)
-        core.snapshot(self._kernels[3], self._inputs, self._cfg, self._state, meas, ref, x)
+        inp, st = self._inputs, self._state
+        core.snapshot(self._kernels[3], inp, self._cfg, st, meas, ref, x)
+        if inp.gp.size:  # a path: the guidance stage rewrites meas and ref
+            cur = inp.act[core.ACT_CURRENT:]
+            cx = cy = 0.0
+            if cur.size and core_currents.current_active(cur):
+                cx, cy = core_currents.current_at(cur, self._cfg.seed, inp.run_id, self.step,
+                                                  self._cfg.dt, st.current.copy())
+            z = st.wz[core.W_STATE]
+            self._kernels[4](x, meas, inp.gp, inp.path, z, ref, np.empty(z.size), cx, cy)
         return meas, ref, x
 
     def result(self) -> Result:

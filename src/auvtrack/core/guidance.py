@@ -9,25 +9,30 @@ legs and are extended beyond their ends as straight lines.
 The path frame of a point: its projection on the active segment, at arc length s, where
 the tangent has heading χ_p(s); the cross-track error e is the signed distance from the
 path, positive to the left of the direction of travel. For a vehicle at heading ψ with
-sway speed v and forward speed u (Eqs. 23-25), with ψ_r = ψ - χ_p (Serret-Frenet):
+sway speed v through the water and forward speed u (Eqs. 23-25), with ψ_r = ψ - χ_p
+(Serret-Frenet) and a current whose components along and across the path are V_t, V_n:
 
-    ė = u sin ψ_r + v cos ψ_r,    ṡ = (u cos ψ_r - v sin ψ_r) / (1 - κ e),    χ̇_p = κ ṡ.
+    ė = u sin ψ_r + v cos ψ_r + V_n,   ṡ = (u cos ψ_r - v sin ψ_r + V_t) / (1 - κ e),
+    χ̇_p = κ ṡ.
 
 On a leg these are Eqs. (24)-(25) rotated by χ_p: e and ψ_r obey the seed's model with
-(y, ψ) → (e, ψ_r), which is what lets the seed's laws follow a path unchanged.
+(y, ψ) → (e, ψ_r), which is what lets the seed's laws follow a path unchanged. ė and ṡ are
+over ground, as the laws measure ẏ (``auvtrack.currents``): the guidance takes the vehicle's
+velocity over ground from its navigation.
 
 Guidance kernels (one compiled function per kind, chosen like a controller's kernels) share
 one signature and are evaluated in the closed-loop right-hand side before the law:
 
-    guide(X, meas, gp, path, Z, ref, dZ) -> (error y or e (L), heading error (rad), progress)
+    guide(X, meas, gp, path, Z, ref, dZ, cx, cy) -> (error y or e (L), heading error (rad),
+                                                     progress)
 
 They read the true state ``X`` (for the returned errors, which the metrics use), the
-measurement ``meas`` (layout of ``core.controllers``), the guidance parameters ``gp`` and
-the guidance state [s, y_int] at ``Z[gp[GP_G0]:]`` (after the law's own state); they rewrite
-``meas`` into the path frame (y → e, ẏ → ė, ψ → ψ_r), fill the reference ``ref`` =
-[e_d, ė_d, ë_d, ψ_d - χ_p, ψ̇_d, ψ̈_d] the law tracks and the guidance state's rates in
-``dZ``. ``progress`` is the fraction of the path's length travelled. :func:`guide_none` (time
-references) leaves everything as it is.
+measurement ``meas`` (layout of ``core.controllers``), the guidance parameters ``gp``, the
+guidance state [s, y_int] at ``Z[gp[GP_G0]:]`` (after the law's own state) and the ocean
+current (cx, cy) over ground (U); they rewrite ``meas`` into the path frame (y → e,
+ẏ → ė, ψ → ψ_r), fill the reference ``ref`` = [e_d, ė_d, ë_d, ψ_d - χ_p, ψ̇_d, ψ̈_d] the law
+tracks and the guidance state's rates in ``dZ``. ``progress`` is the fraction of the path's
+length travelled. :func:`guide_none` (time references) leaves everything as it is.
 """
 import numpy as np
 
@@ -39,9 +44,12 @@ from .vehicle import PSI, X_POS, Y_POS
 SX, SY, SCHI, SKAPPA, SLEN, SS0 = range(6)
 N_SEG = 6
 # Guidance parameters: number of segments, lookahead Δ (L), integral gain σ, forward speed u
-# (U), index of the guidance state in Z, path length (L).
-GP_NSEG, GP_LOOKAHEAD, GP_SIGMA, GP_U, GP_G0, GP_LENGTH = range(6)
-N_GP = 6
+# (U), index of the guidance state in Z, path length (L), sway measured over ground (1) or
+# through the water (0), the sway law's pole λ_e (1/T; 0: the sway is free, heading only),
+# line-of-sight term on (1) or the bare tangent (0).
+(GP_NSEG, GP_LOOKAHEAD, GP_SIGMA, GP_U, GP_G0, GP_LENGTH, GP_GROUND_V, GP_SWAY_POLE,
+ GP_LOS) = range(9)
+N_GP = 9
 # Guidance state (offsets from GP_G0): along-track coordinate s (L), ILOS integral y_int (T).
 G_S, G_YINT = range(2)
 N_G = 2
@@ -104,9 +112,12 @@ def path_point(path, nseg, s):
 
 
 @jit(inline="always")
-def path_frame(meas, gp, path, s_state):
-    """Path-frame errors of a measurement: (e, ė, ψ_r, κ, s, ṡ, χ_p, tangential speed), the
-    Serret-Frenet rates of the module docstring from the kinematics Eqs. (24)-(25).
+def path_frame(meas, gp, path, s_state, cx, cy):
+    """Path-frame errors of a measurement: (e, ė, ψ_r, κ, s, ṡ, χ_p, w_t, v_w, V_n), the
+    Serret-Frenet rates of the module docstring from the kinematics Eqs. (24)-(25) with the
+    current (cx, cy) added: ė = w_n and ṡ = w_t/(1 - κe) from the velocity over ground
+    (w_t, w_n) in the path frame; v_w is the sway through the water, V_n the current's
+    component across the path.
 
     The active segment is the one holding the integrated along-track state ``s_state``
     (which only picks the segment: s, e, χ_p come from the geometry).
@@ -114,13 +125,17 @@ def path_frame(meas, gp, path, s_state):
     k = active_segment(path, int(gp[GP_NSEG]), s_state)
     s, e, chi, kap = project(path, k, meas[MX], meas[MY])
     u, v = gp[GP_U], meas[MV]
+    if gp[GP_GROUND_V] != 0.0:  # the law measures the sway over ground: v = v_w + v_c
+        v -= -cx * meas[MSIN] + cy * meas[MCOS]
     psi_r = wrap_angle(meas[MPSI] - chi)
     c, sn = np.cos(psi_r), np.sin(psi_r)
-    e_dot = u * sn + v * c
-    along = u * c - v * sn
+    cc, sc = np.cos(chi), np.sin(chi)
+    v_n = -cx * sc + cy * cc
+    e_dot = u * sn + v * c + v_n
+    along = u * c - v * sn + cx * cc + cy * sc
     factor = max(CURVATURE_FACTOR_MIN, 1.0 - kap * e)
     s_dot = along / factor
-    return e, e_dot, psi_r, kap, s, s_dot, chi, along
+    return e, e_dot, psi_r, kap, s, s_dot, chi, along, v, v_n
 
 
 @jit(inline="always")
@@ -142,51 +157,24 @@ def true_errors(X, gp, path, s_state, rel):
 
 
 @jit(inline="always")
-def guide_none(X, meas, gp, path, Z, ref, dZ):
+def guide_none(X, meas, gp, path, Z, ref, dZ, cx, cy):
     """Time references: nothing to do; the errors are Eqs. (26)-(27), ỹ = y - y_d, ψ̃ = ψ - ψ_d."""
     return X[Y_POS] - ref[0], X[PSI] - ref[3], 0.0
 
 
 @jit(inline="always")
-def guide_tangent(X, meas, gp, path, Z, ref, dZ):
-    """Fully actuated following: sway output e (reference 0), heading output the tangent χ_p.
-
-    In the path frame the seed's Eq. (28) for ë holds with ψ → ψ_r except for the
-    turning of the frame: ë = [Eq. (28) in (e, ψ_r)] - χ̇_p (u cos ψ_r - v sin ψ_r). The
-    reference therefore carries ë_d = χ̇_p (u cos ψ_r - v sin ψ_r), ψ̇_d = χ̇_p, ψ̈_d = κ s̈
-    (s̈ without its rudder-dependent v̇ term), so that computed torque's servo laws
-    (Eqs. 4-6) give ë + 2λ1 ė + λ1² e = 0 and the same for ψ_r, exactly on a leg (κ = 0),
-    and up to κ·O(v̇) on an arc.
-    """
-    g0 = int(gp[GP_G0])
-    e, e_dot, psi_r, kap, s, s_dot, chi, along = path_frame(meas, gp, path, Z[g0 + G_S])
-    chi_dot = kap * s_dot
-    psi_r_dot = meas[MR] - chi_dot
-    c, sn = np.cos(psi_r), np.sin(psi_r)
-    factor = max(CURVATURE_FACTOR_MIN, 1.0 - kap * e)
-    u, v = gp[GP_U], meas[MV]
-    s_ddot = ((-u * sn - v * c) * psi_r_dot + along * kap * e_dot / factor) / factor
-    _to_path_frame(meas, e, e_dot, psi_r)
-    ref[0] = 0.0
-    ref[1] = 0.0
-    ref[2] = chi_dot * along
-    ref[3] = 0.0
-    ref[4] = chi_dot
-    ref[5] = kap * s_ddot
-    dZ[g0 + G_S] = s_dot
-    dZ[g0 + G_YINT] = 0.0
-    return true_errors(X, gp, path, Z[g0 + G_S], 0.0)
-
-
-@jit(inline="always")
-def los_heading(e, e_dot, y_int, delta, sigma, u):
+def los_heading(e, e_dot, y_int, delta, sigma, u, sway_pole):
     """Desired heading relative to the path and its derivatives, (integral) line of sight.
 
     ψ_d - χ_p = -atan(e_i/Δ) with e_i = e + σ y_int and ẏ_int = Δ e/(Δ² + e_i²)
     (integral LOS, Børhaug, Pavlov & Pettersen 2008; σ = 0 is proportional LOS). Its second
-    derivative would need ë, which depends on the rudder; the servo signal stands in for
-    it: the ë of the guided motion ė* = u sin(ψ_d - χ_p) = -u e_i/√(Δ² + e_i²), i.e.
-    d/dt ė* = -u Δ² ė_i/(Δ² + e_i²)^{3/2} with the measured ė_i.
+    derivative needs ë, which depends on the rudder; a servo signal stands in for it:
+
+    - ``sway_pole`` λ_e > 0 (fully actuated): the sway is held by computed torque, whose
+      servo (Eq. 4, §3.2) makes ë = -2λ_e ė - λ_e² e exactly on the model;
+    - λ_e = 0 (heading only): the ë of the guided motion ė* = u sin(ψ_d - χ_p) =
+      -u e_i/√(Δ² + e_i²), i.e. d/dt ė* = -u Δ² ė_i/(Δ² + e_i²)^{3/2} with the measured ė_i.
+
     Returns (ψ_d - χ_p, d/dt (ψ_d - χ_p), d²/dt² (ψ_d - χ_p), ẏ_int).
     """
     d2 = delta * delta
@@ -196,34 +184,54 @@ def los_heading(e, e_dot, y_int, delta, sigma, u):
     ei_dot = e_dot + sigma * yint_dot
     rel = -np.arctan(ei / delta)
     rel_dot = -delta * ei_dot / q
-    ei_ddot = -u * d2 * ei_dot / (q * np.sqrt(q)) + sigma * delta * (
-        e_dot * q - 2.0 * e * ei * ei_dot) / (q * q)
+    if sway_pole > 0.0:
+        e_ddot = -2.0 * sway_pole * e_dot - sway_pole * sway_pole * e
+    else:
+        e_ddot = -u * d2 * ei_dot / (q * np.sqrt(q))
+    ei_ddot = e_ddot + sigma * delta * (e_dot * q - 2.0 * e * ei * ei_dot) / (q * q)
     rel_ddot = -delta * ei_ddot / q + 2.0 * delta * ei * ei_dot * ei_dot / (q * q)
     return rel, rel_dot, rel_ddot, yint_dot
 
 
 @jit(inline="always")
-def guide_los(X, meas, gp, path, Z, ref, dZ):
-    """Heading-only following by (integral) line of sight: desired heading
-    χ_p - atan((e + σ y_int)/Δ) for a heading law with the sway left free (the sway
-    reference is zero and unused).
+def guide_path(X, meas, gp, path, Z, ref, dZ, cx, cy):
+    """Path following, both ways (module docstring): the measurement rewritten into the path
+    frame (y → e, ẏ → ė over ground, ψ → ψ_r) and the reference the law tracks.
 
-    The heading reference is relative, ψ_d - χ_p, with absolute rates ψ̇_d = χ̇_p + (rel)˙
-    (the laws read dψ̃/dt = r - ψ̇_d, Eqs. (26)-(27)); χ̈_p is left out. For small errors and a
-    heading loop much faster than u/Δ, ė ≈ -(u/Δ) e: the cross-track error decays at the
-    rate u/Δ.
+    Sway output e with reference 0: in the path frame the seed's Eq. (28) for ë holds with
+    ψ → ψ_r except for the turning of the frame, ë = [Eq. (28) in (e, ψ_r)] - χ̇_p w_t
+    (w_t the tangential speed over ground), so the reference carries ë_d = χ̇_p w_t and
+    computed torque's servo laws (Eqs. 4-6) give ë + 2λ1 ė + λ1² e = 0, exactly on a leg
+    (κ = 0), in a constant current too.
+
+    Heading output ψ_d = χ_p + rel: rel = 0 (the bare tangent, ``GP_LOS`` off) or the
+    line-of-sight angle of :func:`los_heading`, which is the heading-only way (sway free,
+    ``GP_SWAY_POLE`` 0) and, for a fully-actuated law, a guidance term added to the seed's
+    heading output. ψ̇_d = χ̇_p + (rel)˙, ψ̈_d = κ s̈ + (rel)¨ (s̈ without its
+    rudder-dependent v̇ term); the laws read dψ̃/dt = r - ψ̇_d (Eqs. 26-27). For small errors
+    and a heading loop much faster than u/Δ, heading-only LOS gives ė ≈ -(u/Δ) e: the
+    cross-track error decays at the rate u/Δ.
     """
     g0 = int(gp[GP_G0])
-    e, e_dot, psi_r, kap, s, s_dot, chi, along = path_frame(meas, gp, path, Z[g0 + G_S])
-    rel, rel_dot, rel_ddot, yint_dot = los_heading(e, e_dot, Z[g0 + G_YINT], gp[GP_LOOKAHEAD],
-                                                   gp[GP_SIGMA], gp[GP_U])
+    e, e_dot, psi_r, kap, s, s_dot, chi, along, v, v_n = path_frame(meas, gp, path,
+                                                                    Z[g0 + G_S], cx, cy)
+    chi_dot = kap * s_dot
+    c, sn = np.cos(psi_r), np.sin(psi_r)
+    u = gp[GP_U]
+    factor = max(CURVATURE_FACTOR_MIN, 1.0 - kap * e)
+    along_dot = (-u * sn - v * c) * (meas[MR] - chi_dot) + chi_dot * v_n
+    s_ddot = (along_dot + along * kap * e_dot / factor) / factor
+    rel = rel_dot = rel_ddot = yint_dot = 0.0
+    if gp[GP_LOS] != 0.0:
+        rel, rel_dot, rel_ddot, yint_dot = los_heading(
+            e, e_dot, Z[g0 + G_YINT], gp[GP_LOOKAHEAD], gp[GP_SIGMA], u, gp[GP_SWAY_POLE])
     _to_path_frame(meas, e, e_dot, psi_r)
     ref[0] = 0.0
     ref[1] = 0.0
-    ref[2] = 0.0
+    ref[2] = chi_dot * along
     ref[3] = rel
-    ref[4] = kap * s_dot + rel_dot
-    ref[5] = rel_ddot
+    ref[4] = chi_dot + rel_dot
+    ref[5] = kap * s_ddot + rel_ddot
     dZ[g0 + G_S] = s_dot
     dZ[g0 + G_YINT] = yint_dot
     return true_errors(X, gp, path, Z[g0 + G_S], rel)

@@ -112,7 +112,7 @@ def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate,
     if not same_t:
         reference(t, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces, ref)
     cos_t, sin_t = measure(X, noise, u, cx, cy, ground_v, meas)
-    ey, ep, progress = guidance(X, meas, inp.gp, inp.path, Z, ref, dZ)
+    ey, ep, progress = guidance(X, meas, inp.gp, inp.path, Z, ref, dZ, cx, cy)
     if abs(meas[MCOS]) < COS_PSI_MIN:
         return STATUS_SINGULAR, 0.0, 0.0, 0.0, 0.0, ey, ep, progress
     if held:
