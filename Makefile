@@ -9,7 +9,7 @@ PY      = $(VENV)/bin/python
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e '.[test,bench,nmpc,envs]'
+	$(PY) -m pip install -q -e '.[test,bench,nmpc,envs,video]'
 	touch $@
 
 demo: $(VENV)/.installed

@@ -254,11 +254,38 @@ def test_cli_animate(tmp_path, capsys, monkeypatch):
     assert gif.read_bytes()[:6] == b"GIF89a"
     assert f"wrote {gif}" in capsys.readouterr().out
     for name, message in (("a.avi", "give a .gif or .mp4"), ("b.mp4", "mp4 needs ffmpeg")):
-        monkeypatch.setattr("shutil.which", lambda _: None)
+        monkeypatch.setattr("auvtrack.plotting.ffmpeg_exe", lambda: None)
         assert main([*base, "--animate", str(tmp_path / name)]) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
         assert not (tmp_path / name).exists()
+
+
+def test_animation_mp4_decodes_to_the_frames_drawn(tmp_path):
+    """--animate out.mp4 (system ffmpeg, or imageio-ffmpeg's): the file decodes (ffmpeg back
+    to raw RGB) to as many frames as were drawn, of the GIF's size, each within a few grey
+    levels of the same frame of the GIF (two encoders of one drawing)."""
+    import subprocess
+    from PIL import Image
+    from auvtrack.plotting import animate, ffmpeg_exe
+    exe = ffmpeg_exe()
+    if exe is None:
+        pytest.skip("no ffmpeg: neither on the PATH nor imageio-ffmpeg (the video extra)")
+    r = short_seed_run()
+    mp4, gif = tmp_path / "run.mp4", tmp_path / "run.gif"
+    assert animate(r, mp4, n_frames=10) == 10 == animate(r, gif, n_frames=10)
+    assert mp4.read_bytes()[4:8] == b"ftyp"
+    raw = subprocess.run([exe, "-loglevel", "error", "-i", str(mp4), "-f", "rawvideo",
+                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    w, h = Image.open(gif).size
+    video = np.frombuffer(raw, np.uint8).reshape(-1, h, w, 3).astype(int)
+    assert len(video) == 10
+    im = Image.open(gif)
+    for k in (0, 5, 9):
+        im.seek(k)
+        drawn = np.asarray(im.convert("RGB")).astype(int)
+        assert np.mean(np.abs(video[k] - drawn)) < 4.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif", "run.mp4"]
 
 
 # --- closed loops ---------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """Figures of a run (matplotlib, Agg backend): the seed's Figs. 2-4 layout of errors and
 rudders, a top-down x-y panel of the vehicle's track against the desired path, and a
-top-down animation (GIF with Pillow, mp4 with ffmpeg)."""
+top-down animation (GIF with Pillow, mp4 with ffmpeg: the system's, or the static binary of
+the ``video`` extra, imageio-ffmpeg)."""
 from __future__ import annotations
 
 import io
@@ -140,13 +141,27 @@ def run_figure(result: Result, title: str | None = None) -> bytes:
 
 # --- animation ----------------------------------------------------------------------
 
+def ffmpeg_exe() -> str | None:
+    """The ffmpeg to encode mp4 with: the one on the PATH, else imageio-ffmpeg's static
+    binary (``pip install 'auvtrack[video]'``), else None."""
+    exe = shutil.which("ffmpeg")
+    if exe is not None:
+        return exe
+    try:
+        import imageio_ffmpeg
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception:  # not installed, or no binary for this platform
+        return None
+
+
 def animation_format(path: Path) -> str:
     """The writer for ``path`` (by suffix), or ValueError (one line) if it cannot be made."""
     suffix = Path(path).suffix.lower()
     if suffix not in ANIMATION_FORMATS:
         raise ValueError(f"--animate {path}: give a .gif or .mp4 file name")
-    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
-        raise ValueError(f"--animate {path}: mp4 needs ffmpeg on the PATH (or write a .gif)")
+    if suffix == ".mp4" and ffmpeg_exe() is None:
+        raise ValueError(f"--animate {path}: mp4 needs ffmpeg on the PATH or "
+                         "pip install 'auvtrack[video]' (or write a .gif)")
     if suffix == ".gif":
         try:
             import PIL  # noqa: F401
@@ -256,7 +271,7 @@ def _encode_mp4(images, fps: int) -> bytes:
     h, w, _ = images[0].shape
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "animation.mp4"
-        cmd = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
+        cmd = [ffmpeg_exe(), "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
                "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
                "-pix_fmt", "yuv420p", "-vcodec", "libx264", str(out)]
         proc = subprocess.run(cmd, input=b"".join(im.tobytes() for im in images),
