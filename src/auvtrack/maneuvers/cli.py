@@ -19,8 +19,28 @@ def add_arguments(p):
     p.add_argument("--rudders", choices=("stern", "bow", "both"), default="stern")
     p.add_argument("--drag", choices=("vehicle", "on", "off"), default="vehicle",
                    help="cross-flow drag: as the vehicle file says (default), or on/off")
+    p.add_argument("--set", action="append", default=[], metavar="current.KEY=VALUE",
+                   help="a constant current, as in a scenario: current.speed_U, "
+                        "current.direction_deg (repeatable)")
     p.add_argument("--json", action="store_true", help="print the numbers as JSON")
     p.add_argument("--out", type=Path, help="write maneuver.json, maneuver.csv, figure.png")
+
+
+def current_of(settings: list[str]):
+    """The constant current of ``--set current.KEY=VALUE`` options (one line if bad)."""
+    from ..config import build
+    from ..currents import Current
+    from ..keys import parse_value
+
+    table = {}
+    for text in settings:
+        key, sep, value = text.partition("=")
+        key = key.strip()
+        if not sep or not key.startswith("current.") or key.count(".") != 1:
+            raise UsageError(f"--set {text}: a maneuver takes current.KEY=VALUE only "
+                             "(current.speed_U, current.direction_deg)")
+        table[key.split(".", 1)[1]] = parse_value(value.strip())
+    return build(Current, table, "--set current")
 
 
 def run(args) -> int:
@@ -32,6 +52,7 @@ def run(args) -> int:
     from .figures import turning_circle_figure, zigzag_figure
     from .maneuvers import Maneuver, turning_circle, zigzag
 
+    current = current_of(args.set)
     out = output_dir(args.out)
     vehicle = load_vehicle(args.vehicle)
     if args.drag != "vehicle":
@@ -39,7 +60,8 @@ def run(args) -> int:
             vehicle.drag, enabled=args.drag == "on"))
     try:
         man = Maneuver(kind=args.kind, rudder_deg=10.0 if args.rudder_deg is None else
-                       args.rudder_deg, rudders=args.rudders, switch_deg=args.switch_deg)
+                       args.rudder_deg, rudders=args.rudders, switch_deg=args.switch_deg,
+                       current=current)
     except ValueError as e:
         raise UsageError(f"maneuver: {e}") from None
     if args.switch_deg is not None and args.kind != "zigzag":

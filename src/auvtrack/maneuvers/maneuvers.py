@@ -16,6 +16,12 @@ Numbers (normalized: L, U, T = L/U; SI with the vehicle's L and U):
   ``first_overshoot_deg`` and ``second_overshoot_deg`` are the heading's excursions
   beyond ψ_sw after the first and second reversals, ``period_T`` the time from the first
   reversal to the third (one full oscillation), ``time_to_first_switch_T``.
+
+In a constant current (``Maneuver.current``; ``auvtrack maneuver --set current.speed_U=...``)
+the motion through the water is that of still water (the plant is written in relative
+velocities) and the track over ground drifts by V_c·t: advance, transfer and tactical
+diameter are read off the track over ground, the steady diameter is the circle through the
+water, and ``current_drift_per_turn_L`` is how far one full turn carries the vehicle.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ import numpy as np
 
 from ..config import ConfigError, check, positive
 from ..core import vehicle as core
+from ..currents import Current
 from ..vehicle import Vehicle
 
 RUDDER_SETS = ("stern", "bow", "both")
@@ -91,6 +98,7 @@ class Maneuver:
     switch_deg: float | None = None  # zigzag: default = rudder_deg (10/10, 20/20)
     dt: float | None = None          # default: a heading step of at most 1e-3 rad
     t_final: float | None = None     # default: long enough for the numbers
+    current: Current = field(default_factory=Current)  # constant only
 
     def __post_init__(self):
         check(self.kind in ("turning-circle", "zigzag"), "kind must be turning-circle or zigzag")
@@ -104,6 +112,8 @@ class Maneuver:
             positive("dt", self.dt)
         if self.t_final is not None:
             positive("t_final", self.t_final)
+        check(not self.current.varying, "a maneuver takes a constant current (speed_U, "
+              "direction_deg), not a Gauss-Markov one")
 
 
 @dataclass
@@ -168,7 +178,10 @@ def _common(vehicle, man, command, dt, sense):
                                "held from t = 0 (zigzag: reversed at each switch)",
             "turn_sense": sense, "turn_direction": "positive psi (to starboard)" if sense > 0
             else "negative psi (to port)", "dt_T": dt, "length_m": vehicle.length_m,
-            "speed_m_per_s": vehicle.speed_m_per_s, "time_unit_s": T}
+            "speed_m_per_s": vehicle.speed_m_per_s, "time_unit_s": T,
+            "current_speed_U": man.current.speed_U,
+            "current_speed_m_per_s": man.current.speed_U * vehicle.speed_m_per_s,
+            "current_direction_deg": man.current.direction_deg}
 
 
 def turning_circle(vehicle: Vehicle, man: Maneuver = Maneuver()) -> ManeuverResult:
@@ -176,7 +189,7 @@ def turning_circle(vehicle: Vehicle, man: Maneuver = Maneuver()) -> ManeuverResu
     command = rudder_command(vehicle, man.rudder_deg, man.rudders)
     v_lin, r_lin = steady_state_linear(vehicle, *command)
     sense = math.copysign(1.0, r_lin)
-    t, X, sign, sw, dt = _run(vehicle, man, command, 0.0, sense)
+    t, X, sign, sw, dt = _run(vehicle, man, command, 0.0, sense, man.current.velocity_U())
     res = ManeuverResult(vehicle, man, command, t, X, sign, sw)
     res.metrics = m = _common(vehicle, man, command, dt, sense)
     h = sense * np.degrees(X[:, 2])
@@ -193,6 +206,7 @@ def turning_circle(vehicle: Vehicle, man: Maneuver = Maneuver()) -> ManeuverResu
         "steady_diameter_L": 2 * math.hypot(u, v_end) / abs(r_end),
         "linear_steady_yaw_rate_deg_per_T": r_lin * deg,
         "linear_steady_sway_velocity_U": v_lin,
+        "current_drift_per_turn_L": abs(man.current.speed_U) * 2 * math.pi / abs(r_end),
         "t_end_T": float(t[-1]),
     })
     t90, t180 = _crossing(t, h, 90.0), _crossing(t, h, 180.0)
@@ -212,7 +226,8 @@ def zigzag(vehicle: Vehicle, man: Maneuver = Maneuver(kind="zigzag")) -> Maneuve
     _, r_lin = steady_state_linear(vehicle, *command)
     sense = math.copysign(1.0, r_lin)
     switch_deg = man.switch_deg if man.switch_deg is not None else abs(man.rudder_deg)
-    t, X, sign, sw, dt = _run(vehicle, man, command, math.radians(switch_deg), sense)
+    t, X, sign, sw, dt = _run(vehicle, man, command, math.radians(switch_deg), sense,
+                              man.current.velocity_U())
     res = ManeuverResult(vehicle, man, command, t, X, sign, sw)
     res.metrics = m = _common(vehicle, man, command, dt, sense)
     h = sense * np.degrees(X[:, 2])
