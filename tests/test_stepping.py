@@ -19,6 +19,7 @@ import auvtrack.simulate as simulate_module
 from auvtrack.actuators import Rudders
 from auvtrack.campaign.batch import BatchSimulation, simulate_batch
 from auvtrack.controllers import ComputedTorque
+from auvtrack.core import sim as core
 from auvtrack.core import rng
 from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
 from auvtrack.references import SumOfSines
@@ -59,6 +60,25 @@ def test_pieces_are_bit_identical_to_one_piece():
     assert_same(simulate(sc, run_id=3), whole.result())
     assert sim.step == sc.settings.n_steps and sim.t_T == pytest.approx(3.0)
     assert sim.verdict == "stable" and sim.advance(10) == 0
+
+
+def test_reference_saved_at_each_step_is_the_reference_at_that_time():
+    """Stage 1 of step i takes the reference of the previous stage 4 only where t + dt of
+    step i - 1 rounds to i·dt: the saved reference is the reference at i·dt, bit for bit,
+    also at the steps where the two times differ."""
+    sc = busy(t_final=1.0, dt=1e-3)
+    sim = Simulation(sc, save_every=1)
+    sim.advance(10**9)
+    t = sim._out.t
+    i = np.arange(t.size)
+    assert np.array_equal(t, i * sc.settings.dt)
+    assert np.count_nonzero(i[1:] * sc.settings.dt != t[:-1] + sc.settings.dt) > 10
+    ref = np.empty(core.N_REF)
+    k = sim._inputs
+    for n in range(t.size):
+        sc.reference.kernel(t[n], k.sines, k.offset, k.breaks, k.coefs, k.npieces,
+                            ref)
+        assert np.array_equal(sim._out.extra[n, :core.N_REF], ref), n
 
 
 def test_partial_result_and_counters():

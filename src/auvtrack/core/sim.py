@@ -93,8 +93,9 @@ def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate,
                     ground_v=False):
     """dX/dt, dZ/dt of the closed loop at (t, X, Z). Fills ``ref`` and ``meas``.
 
-    ``same_t``: t is that of the previous call (RK4 stages 2 and 3), whose reference is
-    still in ``ref`` (the reference depends on t only, the laws only read it).
+    ``same_t``: t is that of the previous call (RK4 stage 3; stage 1 where i·dt equals the
+    previous stage 4's t + dt), whose reference is still in ``ref`` (the reference depends
+    on t only, the laws only read it, a path's guidance rewrites all of it).
     ``guidance`` (``core.guidance``) runs between the measurement and the law: for a path it
     rewrites ``meas`` and ``ref`` into the path frame and integrates its state (in Z, after
     the law's own).
@@ -322,6 +323,7 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
     status = STATUS_OK
     t_end = 0.0
     done = False
+    ref_t = np.nan  # time of the reference in ``ref`` (none yet)
     for i in range(i0, last + 1):
         # At the end of a piece (i == last < n_steps) the step's first evaluation is a probe:
         # a failure it finds ends the run here, as one piece through this step would;
@@ -336,7 +338,7 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
         if has_current:  # exact Gauss-Markov update once per step, held over its stages
             cx, cy = current_at(cur, cfg.seed, inp.run_id, i, dt, st.current)
         st_, cmd_s, cmd_b, app_s, app_b, ey, ep, progress = closed_loop_rhs(
-            t, False, X, Z, held, hold_cmd, noise, command, state_rate, reference, guidance, inp,
+            t, t == ref_t, X, Z, held, hold_cmd, noise, command, state_rate, reference, guidance, inp,
             varied, cbuf, pm, ref, meas, kx1, kz1, cx, cy, ground_v)
         if st_ != STATUS_OK:
             status, t_end, done = st_, t, True
@@ -406,6 +408,7 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
         if st_ != STATUS_OK:
             status, t_end, done = st_, t + dt, True
             break
+        ref_t = t + dt
         for j in range(N_FIXED):
             X[j] += dt / 6.0 * (kx1[j] + 2.0 * kx2[j] + 2.0 * kx3[j] + kx4[j])
         for j in range(nz):
