@@ -288,3 +288,19 @@ def test_readme_documents_the_observation_as_defined():
         assert row is not None, name
         assert row.rstrip().endswith(f"| {unit.replace('^2', '²')} | {scale:g} |"), row
     assert E.TrackingEnv().observation_space.shape == (len(T.OBSERVATION),)
+
+
+def test_readme_documents_the_action_and_reward_as_defined():
+    readme = (ROOT / "README.md").read_text()
+    env, w = E.TrackingEnv(), T.Reward()
+    a = env.action_space
+    assert (a.shape, a.dtype, a.low.tolist(), a.high.tolist()) == ((2,), np.float32,
+                                                                    [-1, -1], [1, 1])
+    assert "**Action**: `Box(-1, 1, (2,), float32)`" in readme
+    assert f"**Observation**: `Box(float32, ({len(T.OBSERVATION)},))`" in readme
+    assert f"w_y = {w.weight_y:g} per L², w_ψ = {w.weight_psi:g} per rad²" in readme
+    assert f"| w_δ = {w.weight_rudder:g} |" in readme
+    # c_max at the default task's bounds (5 L, 90 deg) with both rudders full
+    c_max = env.task.failure_rate
+    assert math.isclose(c_max, 5.0 ** 2 + (math.pi / 2) ** 2 + 2 * w.weight_rudder)
+    assert f"({c_max:.1f} per T on the default task)" in readme
