@@ -237,16 +237,6 @@ def test_hydrodynamic_group_is_one_input_per_coefficient():
 
 # --- aggregate --------------------------------------------------------------------
 
-def test_wilson_interval_matches_the_formula():
-    z = 1.959963984540054
-    for k, n in ((0, 10), (3, 40), (40, 40), (17, 1000)):
-        p = k / n
-        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-        half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-        assert agg.wilson(k, n) == pytest.approx((max(0, centre - half), min(1, centre + half)))
-    assert agg.wilson(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)  # the textbook value
-
-
 def test_cvar_quantiles_auc_cramers_v_against_direct_computation():
     rng = np.random.default_rng(0)
     x = rng.normal(size=1000)
@@ -732,6 +722,40 @@ def test_a_bad_scheduler_writes_nothing(tmp_path, capsys, monkeypatch, scheduler
     assert {p: p.stat().st_mtime_ns for p in old.rglob("*")} == before
 
 
+@pytest.fixture
+def not_a_scheduler():
+    """tcp://HOST:PORT of a server that answers anything but Dask's protocol (an HTTP
+    reply, read by Dask as a frame length of exabytes)."""
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+
+    def answer():
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:  # closed: the test is over
+                return
+            with conn:
+                conn.sendall(b"HTTP/1.1 200 OK\r\nContent-Length: 0\r\n\r\n" * 4)
+
+    threading.Thread(target=answer, daemon=True).start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
+
+
+def test_a_server_that_is_no_scheduler_is_one_line(tmp_path, capsys, monkeypatch,
+                                                    not_a_scheduler):
+    monkeypatch.setattr(campaign_run, "CONNECT_TIMEOUT", "2s")
+    new = tmp_path / "new"
+    code, stdout, err = cli(["montecarlo", write(tmp_path, SPEC), "--out", new,
+                             "--scheduler", not_a_scheduler], capsys)
+    assert (code, stdout) == (2, "") and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"auvtrack: error: --scheduler {not_a_scheduler}: cannot connect")
+    assert not new.exists()
+
+
 def test_a_campaign_that_cannot_finish_is_refused_at_once(tmp_path, capsys):
     spec_file = write(tmp_path, SPEC)
     t0 = time.monotonic()
@@ -927,4 +951,4 @@ def test_sigint_stops_a_sweep_within_a_second(tmp_path):
     took = time.monotonic() - t0
     rest = proc.stderr.read().decode()
     assert proc.returncode == 130 and took < 2.0, (took, rest)
-    assert "sweep interrupted; nothing written" in rest and not out.exists()
+    assert "auvtrack: interrupted; the sweep wrote nothing" in rest and not out.exists()

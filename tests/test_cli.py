@@ -94,6 +94,11 @@ BAD = [
     ("no disturbance to set", GOOD, ["--set", "disturbances.0.fraction=0.1"],
      "disturbances has no entry 0 (the scenario has no disturbances; add a [[disturbances]]"),
     ("bad key name", GOOD, ["--set", "settings.t final=1"], "'t final' is not a key name"),
+    # a value or key holding a line break or a control character (which str.splitlines
+    # also breaks at) is shown escaped: the error stays one line
+    ("newline in a value", GOOD, ["--set", "controller.kind=a\nb"], "got 'a\\nb'"),
+    ("record separator", GOOD, ["--set", "variations.0.omega=\x1e"], "omega=\\x1e: variations"),
+    ("line separator in a key", GOOD, ["--set", "settings.a\u2028b=1"], "a\\u2028b"),
 ]
 
 
@@ -157,6 +162,34 @@ def test_out_that_cannot_be_created_is_refused_before_the_run(tmp_path, capsys):
     code, _, err = run(["montecarlo", str(tmp_path / "none.toml"), "--out", str(tmp_path / "m")],
                        capsys)
     assert code == 2 and not (tmp_path / "m").exists()
+
+
+LONG_NAME = "n" * 300  # beyond any file system's 255 bytes
+STAGED_NAME = "s" * 248  # fits, but not with the ".NAME.XXXXXXXX.part" it is written under
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--scenario", "seed-ct", "--out", "{tmp}/" + LONG_NAME],
+    ["run", "--scenario", "seed-ct", "--out", "{tmp}/" + STAGED_NAME],
+    ["run", "--scenario", "seed-ct", "--animate", "{tmp}/a/" + STAGED_NAME + ".gif"],
+    ["run", "--scenario", "{tmp}/" + LONG_NAME + ".toml"],
+    ["run", "--scenario", "seed-ct", "--set", "vehicle={tmp}/" + LONG_NAME + ".toml"],
+    ["montecarlo", "{tmp}/" + LONG_NAME + ".toml"],
+    ["montecarlo", "montecarlo-computed-torque", "--runs", "2", "--out", "{tmp}/" + LONG_NAME],
+    ["sweep", "--scenario", "seed-ct", "--x", "controller.lambda=1:2:2",
+     "--out", "{tmp}/x/" + LONG_NAME],
+    ["reproduce", "--only", "table1", "--out", "{tmp}/" + LONG_NAME],
+], ids=["run-out", "run-out-staged", "animate", "scenario", "vehicle", "spec",
+        "montecarlo-out", "sweep-out", "reproduce-out"])
+def test_a_path_the_file_system_refuses_is_one_line_before_any_work(tmp_path, capsys, argv):
+    """A name too long for the file system, for an input or an output, or too long only
+    with the temporary name results are written under: one line naming the path, exit 2,
+    before the run, and no folder left behind."""
+    code, out, err = run([a.replace("{tmp}", str(tmp_path)) for a in argv], capsys)
+    assert (code, out) == (2, "")
+    assert len(err.splitlines()) == 1 and err.startswith("auvtrack: error: ")
+    assert err.rstrip().endswith("File name too long")
+    assert list(tmp_path.iterdir()) == []
 
 
 def _files(folder):

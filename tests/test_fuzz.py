@@ -4,14 +4,18 @@ Random mutations of the shipped scenario files and campaign specs, and random ``
 values, give either one clean error line with exit status 2 and nothing written, or a run
 whose outputs hold only finite numbers (or an explicit null beside the verdict); warnings
 are printed once each, and never beside an error. The default profile is short (runs of
-at most 0.5 T); ``pytest -m slow tests/test_fuzz.py`` runs the long profile.
+at most 0.5 T); ``pytest -m slow tests/test_fuzz.py`` runs the long profile, of
+``AUVTRACK_FUZZ_EXAMPLES`` examples per test (default 10,000; a tenth of that for campaign
+specs, which run a campaign each), so the three tests draw about 21,000 mutations by default.
 """
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import json
 import math
+import os
 import tempfile
 import tomllib
 from pathlib import Path
@@ -24,7 +28,8 @@ from auvtrack.scenarios import builtin_dir, builtin_names
 
 SHORT = dict(deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 FAST = settings(max_examples=30, **SHORT)
-LONG = settings(max_examples=1500, **SHORT)
+LONG_EXAMPLES = int(os.environ.get("AUVTRACK_FUZZ_EXAMPLES", "10000"))
+LONG = settings(max_examples=LONG_EXAMPLES, **SHORT)
 SPECS = sorted((Path(builtin_dir()).parent / "specs").glob("*.toml"))
 MAX_STEPS = 5000  # longer runs are validated, not simulated (the default run stays short)
 
@@ -96,12 +101,13 @@ def mutated(draw, base: dict):
         path = draw(st.sampled_from(paths))
         parent = _parent(data, path)
         action = draw(st.sampled_from(["set", "set", "set", "delete", "add"]))
-        if action == "set":
-            parent[path[-1]] = draw(values)
+        if action == "set":  # a copy: sampled lists and tables are shared between examples
+            parent[path[-1]] = copy.deepcopy(draw(values))
         elif action == "delete":
             del parent[path[-1]]
         elif isinstance(parent, dict):
-            parent[draw(st.sampled_from(["kind", "dist", "extra", "dt", "0", "lambda"]))] = draw(values)
+            parent[draw(st.sampled_from(["kind", "dist", "extra", "dt", "0", "lambda"]))] = \
+                copy.deepcopy(draw(values))
     return data
 
 
@@ -241,7 +247,8 @@ SPEC_DATA = {p.stem: _spec(p) for p in SPECS}
 
 @pytest.mark.parametrize("profile", [
     pytest.param(settings(max_examples=6, **SHORT), id="short"),
-    pytest.param(settings(max_examples=200, **SHORT), id="long", marks=pytest.mark.slow)])
+    pytest.param(settings(max_examples=max(1, LONG_EXAMPLES // 10), **SHORT), id="long",
+                 marks=pytest.mark.slow)])
 def test_mutated_campaign_specs(profile):
     @profile
     @given(st.data())

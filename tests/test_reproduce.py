@@ -444,6 +444,7 @@ def test_ctrl_c_stops_the_reproduction_at_once_and_leaves_nothing(tmp_path):
     proc.wait(timeout=30)
     took = time.monotonic() - t0
     assert proc.returncode == 130 and took < 2.0, took
-    assert rest.strip().splitlines()[-1] == "auvtrack: interrupted"
+    assert rest.strip().splitlines()[-1] == ("auvtrack: interrupted; no file was left "
+                                             "half-written; run the same command again")
     assert "Traceback" not in rest
     assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import math
 import os
 import sys
@@ -22,6 +23,8 @@ from . import interrupt
 from .config import ConfigError
 
 EXIT_USAGE = 2
+EXIT_DISK_FULL = 1
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -31,6 +34,16 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
+
+
+def one_line(text: str) -> str:
+    """``text`` with every character that is not printable (a newline, a control character
+    from a user's value, a line separator) written as its escape, so that it is one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
+def print_error(message) -> None:
+    print(f"auvtrack: error: {one_line(message)}", file=sys.stderr, flush=True)
 
 
 class _Warnings:
@@ -53,13 +66,28 @@ class _Warnings:
 
     def flush(self):
         for text in self.pending:
-            print(f"auvtrack: warning: {text}", file=sys.stderr, flush=True)
+            print(f"auvtrack: warning: {one_line(text)}", file=sys.stderr, flush=True)
         self.pending.clear()
         self.immediate = True
 
 
 _WARNINGS = _Warnings()
 _CREATED: list = []  # folders output_dir() created, removed again if the command fails
+
+
+_RERUN = "no file was left half-written; run the same command again"
+_ON_INTERRUPT = [_RERUN]  # what the interrupted line says about resuming
+
+
+def on_interrupt(hint: str) -> None:
+    """What ``auvtrack: interrupted; ...`` says if Ctrl-C stops the command from now on
+    (what was kept and how to resume); said even when the worker has to be left behind."""
+    _ON_INTERRUPT[0] = hint
+
+
+def _interrupted() -> None:
+    sys.stdout.flush()
+    print(f"auvtrack: interrupted; {one_line(_ON_INTERRUPT[0])}", file=sys.stderr, flush=True)
 
 
 def inputs_checked() -> None:
@@ -132,15 +160,21 @@ def _title(result) -> str | None:
     return f"{result.scenario.name}: {result.metrics['verdict']}\n{law.describe()}"
 
 
-def output_dir(path: Path | None, option: str = "--out", owned=None) -> Path | None:
-    """``path`` made a directory before any work, with a probe file written and removed
-    (one-line error otherwise). With ``owned`` (name -> bool: a file of this command's
-    result set), a folder holding anything else is refused, so that a result set is only
-    ever replaced whole and never mixed into unrelated files."""
+def output_dir(path: Path | None, option: str = "--out", owned=None,
+               files=()) -> Path | None:
+    """``path`` made a directory before any work, with probe files written and removed
+    (one-line error otherwise; ``files``: names to be written there). With ``owned``
+    (name -> bool: a file of this command's result set), a folder holding anything else is
+    refused, so that a result set is only ever replaced whole and never mixed into
+    unrelated files."""
     from . import io
 
     if path is None:
         return None
+    try:
+        io.check_output_dir(path, option)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     if owned is not None:
         foreign = io.foreign_entries(path, owned)
         if foreign:
@@ -148,7 +182,7 @@ def output_dir(path: Path | None, option: str = "--out", owned=None) -> Path | N
                              "not a result of this command; give an empty or new folder "
                              "(a folder of previous results is replaced whole)")
     try:
-        _CREATED.extend(io.make_output_dir(path, option))
+        _CREATED.extend(io.make_output_dir(path, option, files))
     except ValueError as e:
         raise UsageError(str(e)) from None
     return path
@@ -211,7 +245,7 @@ def cmd_run(args) -> int:
             raise UsageError(str(e)) from None
         if scenario.settings.save_every == 0:
             raise UsageError("--animate needs saved samples (settings.save_every > 0)")
-        output_dir(args.animate.parent, "--animate")
+        output_dir(args.animate.parent, "--animate", files=(args.animate.name,))
     inputs_checked()
     with run_progress() as progress:
         if python_law is None:
@@ -345,6 +379,7 @@ def main(argv=None) -> int:
 
     _WARNINGS = _Warnings()
     _CREATED.clear()
+    on_interrupt(_RERUN)
     with warnings.catch_warnings():
         warnings.simplefilter("always")  # shown once each by _Warnings, not per location
         warnings.showwarning = _WARNINGS.show
@@ -355,18 +390,20 @@ def main(argv=None) -> int:
             return code
         except (UsageError, ConfigError) as e:
             io.remove_created(_CREATED)
-            print(f"auvtrack: error: {e}", file=sys.stderr)
+            print_error(e)
             return EXIT_USAGE
         except KeyboardInterrupt:
             io.remove_created(_CREATED)
-            print("auvtrack: interrupted", file=sys.stderr)
-            return 130
+            _interrupted()
+            return EXIT_INTERRUPTED
+        except OSError as e:  # a path the checks could not foresee (a name too long, ...)
+            io.remove_created(_CREATED)
+            print_error(f"{e.filename}: {e.strerror}" if e.filename else e)
+            return EXIT_DISK_FULL if e.errno == errno.ENOSPC else EXIT_USAGE
         except _Abandoned:  # the worker did not stop in time: leave without it
             io.remove_created(_CREATED)
-            print("auvtrack: interrupted", file=sys.stderr)
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(130)
+            _interrupted()
+            os._exit(EXIT_INTERRUPTED)
 
 
 # After Ctrl-C the worker gets this long (s) to stop at its next piece of work and clean up

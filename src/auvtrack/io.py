@@ -3,6 +3,7 @@ one command) appears whole in its folder or not at all, and no value is inf or N
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -72,29 +73,42 @@ def check_output_dir(path: Path, option: str = "--out") -> Path:
     """Raise ``ValueError`` (one line) unless ``path`` is, or can be made, a directory:
     checked before any work so that a run never computes only to fail at writing."""
     path = Path(path)
-    for p in (path, *path.parents):
-        if p.exists():
-            if not p.is_dir():
-                where = "exists and is not a directory" if p == path else f"{p} is not a directory"
-                raise ValueError(f"{option} {path}: {where}")
-            if not os.access(p, os.W_OK | os.X_OK):
-                raise ValueError(f"{option} {path}: {p} is not writable")
-            break
+    try:
+        for p in (path, *path.parents):
+            if p.exists():
+                if not p.is_dir():
+                    where = ("exists and is not a directory" if p == path
+                             else f"{p} is not a directory")
+                    raise ValueError(f"{option} {path}: {where}")
+                if not os.access(p, os.W_OK | os.X_OK):
+                    raise ValueError(f"{option} {path}: {p} is not writable")
+                break
+    except OSError as e:  # a name too long, a loop of links, ...
+        raise ValueError(f"{option} {path}: {e.strerror or e}") from None
     return path
 
 
-def make_output_dir(path: Path, option: str = "--out") -> list[Path]:
-    """Create ``path`` (and missing parents) and write a probe file into it: the proof,
-    before any work, that results can be written there. Returns the folders it created
-    (for :func:`remove_created` when the command then fails)."""
+def _probe(folder: Path, name: str) -> None:
+    """Create and remove the temporary that :func:`atomic_write` (and the staging folder of
+    :func:`replace_result_set`) would create for ``name`` in ``folder``."""
+    fd, probe = tempfile.mkstemp(prefix=f".{name}.", suffix=".part", dir=folder)
+    os.close(fd)
+    os.unlink(probe)
+
+
+def make_output_dir(path: Path, option: str = "--out", files=()) -> list[Path]:
+    """Create ``path`` (and missing parents) and write probe files: the proof, before any
+    work, that results can be written there, under the temporary names they are written
+    by (``files`` in ``path``; ``path`` itself staged beside it). Returns the folders it
+    created (for :func:`remove_created` when the command then fails)."""
     path = Path(path)
     check_output_dir(path, option)
     created = [p for p in (path, *path.parents) if not p.exists()][::-1]
     try:
         path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=path)
-        os.close(fd)
-        os.unlink(probe)
+        for name in ("probe", *files):
+            _probe(path, name)
+        _probe(path.absolute().parent, path.absolute().name)
     except OSError as e:
         remove_created(created)
         raise ValueError(f"{option} {path}: cannot write there: "
@@ -107,8 +121,9 @@ def remove_created(created: list[Path]) -> None:
     for p in reversed(created):
         try:
             p.rmdir()
-        except OSError:
-            break
+        except OSError as e:
+            if e.errno not in (errno.ENOENT, errno.ENAMETOOLONG):  # never made: go on out
+                break
 
 
 def foreign_entries(folder: Path, owned) -> list[str]:

@@ -134,7 +134,9 @@ def _series(saved, save_every: int, dt: float) -> tuple[np.ndarray, dict[str, np
     return (np.arange(n_time) * save_every) * dt, values
 
 
-def _metric_columns(metrics: tuple[dict, ...]) -> dict[str, np.ndarray]:
+def metric_columns(metrics: tuple[dict, ...]) -> dict[str, np.ndarray]:
+    """Each metric of :data:`METRIC_NAMES` as one float array over the runs (NaN where a run
+    has no value): the columns of a chunk and of a sweep."""
     return {name: np.array([np.nan if m[name] is None else float(m[name]) for m in metrics])
             for name in METRIC_NAMES}
 
@@ -213,7 +215,7 @@ def chunk_dataset(spec: CampaignSpec, start: int, stop: int, inputs: dict,
     runs = np.arange(start, stop, dtype=np.int64)
     metrics = outcome.metrics()
     verdicts = np.array([m["verdict"] for m in metrics], dtype=object)
-    columns = _metric_columns(metrics)
+    columns = metric_columns(metrics)
     flags = " ".join(s.replace("-", "_") for s in core.STATUS_NAMES)
     data = {
         "verdict": ("run", verdicts.astype(str),

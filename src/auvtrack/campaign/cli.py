@@ -3,14 +3,12 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 
 from .. import cli, io
 from ..config import ConfigError
 
-EXIT_INTERRUPTED = 130
-EXIT_DISK_FULL = 1
+EXIT_DISK_FULL = cli.EXIT_DISK_FULL
 
 
 def _whole(low: int):
@@ -95,21 +93,19 @@ def cmd_montecarlo(args) -> int:
         return 0
     from .store import DiskFull
 
+    cli.on_interrupt(f"finished chunks are kept in {out}/chunks. "
+                     f"Resume with: {_resume_hint(args, out)}")
     try:
         result = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler,
                               task_threads=args.task_threads, progress=args.progress,
                               units=args.units)
     except DiskFull as e:
-        print(f"auvtrack: error: {e}: {_resume_hint(args, out)}", file=sys.stderr)
+        cli.print_error(f"{e}: {_resume_hint(args, out)}")
         return EXIT_DISK_FULL
     except ValueError as e:
         if isinstance(e, ConfigError):
             raise
         raise cli.UsageError(str(e)) from None
-    except KeyboardInterrupt:
-        print(f"auvtrack: interrupted; finished chunks are kept in {out}/chunks. "
-              f"Resume with: {_resume_hint(args, out)}", file=sys.stderr)
-        return EXIT_INTERRUPTED
     _print_aggregate(result.aggregate, out, result)
     return 0
 
@@ -150,13 +146,9 @@ def cmd_sweep(args) -> int:
     if args.y:
         axes.append(parse_axis(args.y, base, "--y"))
     out = cli.output_dir(args.out or Path(f"sweep-{base.name}"))
+    cli.on_interrupt("the sweep wrote nothing (a sweep is run again whole)")
     try:
         ds = sweep(base, axes, workers=args.workers, progress=args.progress)
-    except KeyboardInterrupt:
-        io.remove_created(cli._CREATED)
-        print("auvtrack: sweep interrupted; nothing written (a sweep is run again whole)",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
     except ValueError as e:
         if isinstance(e, ConfigError):
             raise
@@ -172,8 +164,8 @@ def cmd_sweep(args) -> int:
             io.atomic_write_text(out / "sweep.csv", io.csv_text(sweep_columns(ds)))
             io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, metric, title))
     except DiskFull:
-        print(f"auvtrack: error: the disk is full at {out}: the sweep's files were not all "
-              "written (none is partial); free some space and run it again", file=sys.stderr)
+        cli.print_error(f"the disk is full at {out}: the sweep's files were not all written "
+                        "(none is partial); free some space and run it again")
         return EXIT_DISK_FULL
     stable = ds["stable"].values
     print(f"{base.name}: {int(stable.sum())} of {stable.size} grid points stable; "

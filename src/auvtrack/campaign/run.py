@@ -136,8 +136,10 @@ def _client(scheduler, workers):
         return Client(cluster, set_as_default=False), True
     try:  # not dask's default scheduler: a failed Client would stay behind as that
         return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False), True
-    except (OSError, ValueError, TypeError) as e:  # unreachable, timed out, not an address
+    except Exception as e:  # unreachable, timed out, not an address, not a Dask scheduler
         reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if not isinstance(e, (OSError, ValueError, TypeError)):  # it answered, garbled
+            reason = f"no Dask scheduler answers there: {type(e).__name__}"
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
 
 

@@ -21,7 +21,7 @@ from ..core import sim as core
 from ..simulate import Scenario
 from . import paths
 from .batch import simulate_batch, thread_count
-from .chunks import _metric_columns
+from .chunks import metric_columns
 from .progress import Progress
 from .spec import METRIC_NAMES
 
@@ -125,7 +125,7 @@ def sweep(base: Scenario, axes: list[Axis], workers: int | None = None,
             "stable": (dims, verdict == "stable"),
             "status": (dims, np.asarray(status, np.int8).reshape(shape),
                        {"flag_meanings": " ".join(s.replace("-", "_") for s in core.STATUS_NAMES)})}
-    for name, col in _metric_columns(tuple(metrics)).items():
+    for name, col in metric_columns(tuple(metrics)).items():
         data[name] = (dims, col.reshape(shape))
     coords = {a.key: a.values for a in axes}
     return xr.Dataset(data, coords=coords, attrs={
