@@ -876,6 +876,28 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
 
 
+def test_a_full_disk_is_one_line_for_run_and_sweep_and_keeps_previous_results(
+        tmp_path, capsys, small_disk):
+    previous = small_disk / "prev"
+    previous.mkdir()
+    (previous / "metrics.json").write_text("{}")
+    (small_disk / "fill").write_bytes(b"\0" * 560_000)
+    for argv, out in ((["run", "--scenario", "seed-ct", "--set", "settings.t_final=200"], "r"),
+                      (["sweep", "--scenario", "seed-ct", "--x", "controller.lambda=1:10:200",
+                        "--no-progress"], "s")):
+        code, stdout, err = cli([*argv, "--out", small_disk / out], capsys)
+        assert (code, stdout) == (1, "") and "Traceback" not in err, err
+        line = err.strip().splitlines()[-1]  # after the sweep's progress bar
+        assert line.startswith(f"auvtrack: error: the disk is full at {small_disk}"), err
+        assert sorted(p.name for p in small_disk.iterdir()) == ["fill", "prev"]
+    code, _, err = cli(["run", "--scenario", "seed-ct", "--set", "settings.t_final=200",
+                        "--out", previous], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert [p.name for p in previous.iterdir()] == ["metrics.json"]
+    assert (previous / "metrics.json").read_text() == "{}"
+    assert not list(small_disk.rglob("*.part"))
+
+
 def test_a_full_disk_is_one_line_and_the_campaign_resumes(tmp_path, capsys, small_disk):
     text = SPEC.replace("runs = 24", "runs = 200").replace("chunk_runs = 8", "chunk_runs = 20") \
         .replace("series_interval_T = 0.5", "series_interval_T = 0.01")

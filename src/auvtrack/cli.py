@@ -33,7 +33,7 @@ class UsageError(Exception):
 
 class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line instead of usage + message
-        raise UsageError(f"{self.prog}: {message}")
+        raise UsageError(message if self.prog == "auvtrack" else f"{self.prog}: {message}")
 
 
 def one_line(text: str) -> str:
@@ -320,24 +320,23 @@ def add_scenarios(p):
     pass
 
 
-def cmd_scenarios(args) -> int:
-    from .scenarios import describe_builtins
-
-    rows = describe_builtins()
+def _print_rows(rows) -> int:
     width = max(len(n) for n, _ in rows)
     for name, desc in rows:
         print(f"{name:<{width}}  {desc}")
     return 0
+
+
+def cmd_scenarios(args) -> int:
+    from .scenarios import describe_builtins
+
+    return _print_rows(describe_builtins())
 
 
 def cmd_vehicles(args) -> int:
     from .vehicle import describe_library
 
-    rows = describe_library()
-    width = max(len(n) for n, _ in rows)
-    for name, desc in rows:
-        print(f"{name:<{width}}  {desc}")
-    return 0
+    return _print_rows(describe_library())
 
 
 COMMANDS = {
@@ -398,8 +397,13 @@ def main(argv=None) -> int:
             return EXIT_INTERRUPTED
         except OSError as e:  # a path the checks could not foresee (a name too long, ...)
             io.remove_created(_CREATED)
+            if e.errno in (errno.ENOSPC, errno.EDQUOT):
+                print_error(f"the disk is full at {e.filename or 'the output'}: no file was "
+                            "left half-written (previous results are kept whole); free some "
+                            "space and run the same command again")
+                return EXIT_DISK_FULL
             print_error(f"{e.filename}: {e.strerror}" if e.filename else e)
-            return EXIT_DISK_FULL if e.errno == errno.ENOSPC else EXIT_USAGE
+            return EXIT_USAGE
         except _Abandoned:  # the worker did not stop in time: leave without it
             io.remove_created(_CREATED)
             _interrupted()

@@ -42,6 +42,14 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def _naming(error: BaseException, path: Path) -> BaseException:
+    """``error`` naming ``path`` if it is an OSError that names no file (a write on a full
+    disk names none), so that its one line says where."""
+    if isinstance(error, OSError) and error.filename is None:
+        return OSError(error.errno, error.strerror, str(path))
+    return error
+
+
 def atomic_write(path: Path, writer) -> None:
     """Call ``writer(temporary_path)``, fsync the file, rename it over ``path``, fsync the
     folder: ``path`` holds the old content or the whole new one, never a part."""
@@ -56,9 +64,9 @@ def atomic_write(path: Path, writer) -> None:
         os.chmod(tmp, FILE_MODE)  # mkstemp's 0600 → the mode open() would give
         os.replace(tmp, path)
         _fsync_dir(path.parent)
-    except BaseException:
+    except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
-        raise
+        raise _naming(e, path)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -161,11 +169,11 @@ def replace_result_set(folder: Path, files: dict[str, bytes]) -> bool:
             folder.rmdir()
         os.rename(stage, folder)
         _fsync_dir(folder.parent)
-    except BaseException:
+    except BaseException as e:
         shutil.rmtree(stage, ignore_errors=True)
         if old is not None and (old / folder.name).exists() and not folder.exists():
             os.rename(old / folder.name, folder)
-        raise
+        raise _naming(e, folder)
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)

@@ -164,6 +164,7 @@ def cmd_sweep(args) -> int:
             io.atomic_write_text(out / "sweep.csv", io.csv_text(sweep_columns(ds)))
             io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, metric, title))
     except DiskFull:
+        io.remove_created(cli._CREATED)
         cli.print_error(f"the disk is full at {out}: the sweep's files were not all written "
                         "(none is partial); free some space and run it again")
         return EXIT_DISK_FULL
