@@ -876,6 +876,22 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
 
 
+def test_sweep_refuses_a_folder_holding_other_files_and_replaces_its_own(tmp_path, capsys):
+    out = tmp_path / "map"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    argv = ["sweep", "--scenario", "seed-ct", "--set", "settings.t_final=1", "--x",
+            "controller.lambda=1:2:2", "--no-progress", "--out", out]
+    code, stdout, err = cli(argv, capsys)
+    assert (code, stdout) == (2, "") and "holds 'notes.txt'" in err, err
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    (out / "notes.txt").unlink()
+    for _ in range(2):  # a sweep's own folder is written again
+        code, stdout, err = cli(argv, capsys)
+        assert code == 0, err
+        assert sorted(p.name for p in out.iterdir()) == ["heatmap.png", "sweep.csv", "sweep.nc"]
+
+
 def test_a_full_disk_is_one_line_for_run_and_sweep_and_keeps_previous_results(
         tmp_path, capsys, small_disk):
     previous = small_disk / "prev"

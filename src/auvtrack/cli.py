@@ -365,7 +365,7 @@ def _load_extensions():
 
 def make_parser() -> Parser:
     _load_extensions()
-    parser = Parser(prog="auvtrack", description=__doc__.splitlines()[0])
+    parser = Parser(prog="auvtrack", description=__doc__.splitlines()[0].replace("``", ""))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name, (add_arguments, _, help_text) in COMMANDS.items():
         add_arguments(sub.add_parser(name, help=help_text, description=help_text))

@@ -127,6 +127,9 @@ def add_sweep(p):
     _add_units(p)
 
 
+SWEEP_FILES = ("sweep.nc", "sweep.csv", "heatmap.png")
+
+
 def cmd_sweep(args) -> int:
     from ..scenarios import load_scenario
     from . import si
@@ -145,7 +148,8 @@ def cmd_sweep(args) -> int:
     axes = [parse_axis(args.x, base, "--x")]
     if args.y:
         axes.append(parse_axis(args.y, base, "--y"))
-    out = cli.output_dir(args.out or Path(f"sweep-{base.name}"))
+    out = cli.output_dir(args.out or Path(f"sweep-{base.name}"),
+                         owned=SWEEP_FILES.__contains__)
     cli.on_interrupt("the sweep wrote nothing (a sweep is run again whole)")
     try:
         ds = sweep(base, axes, workers=args.workers, progress=args.progress)
@@ -170,7 +174,7 @@ def cmd_sweep(args) -> int:
         return EXIT_DISK_FULL
     stable = ds["stable"].values
     print(f"{base.name}: {int(stable.sum())} of {stable.size} grid points stable; "
-          f"wrote {out}/sweep.nc, sweep.csv, heatmap.png")
+          f"wrote {out}/{', '.join(SWEEP_FILES)}")
     return 0
 
 
