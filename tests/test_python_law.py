@@ -263,5 +263,7 @@ def test_cli_python_law_ctrl_c_stops_at_once(tmp_path):
     rest = proc.stderr.read()
     proc.wait(timeout=30)
     assert proc.returncode == 130 and time.monotonic() - t0 < 2.0
-    assert rest.strip().splitlines()[-1] == "auvtrack: interrupted" and "Traceback" not in rest
+    assert rest.strip().splitlines()[-1] == ("auvtrack: interrupted; no file was left "
+                                             "half-written; run the same command again")
+    assert "Traceback" not in rest
     assert not (tmp_path / "out").exists()
