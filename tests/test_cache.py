@@ -98,3 +98,49 @@ def test_a_changed_helper_invalidates_the_cache(tmp_path):
     helper.write_text(helper.read_text() + "\n# a changed helper\n")
     assert run(tmp_path, src)["misses"] >= 1
     assert run(tmp_path, src)["misses"] == 0
+
+
+def test_the_compile_is_announced_once_and_a_cache_hit_says_nothing(tmp_path):
+    """The Python API in a fresh process: the notice once on stderr when the kernels
+    compile (empty cache), nothing when the next process loads them from the cache."""
+    from auvtrack.core import COMPILE_NOTICE
+
+    code = ("from auvtrack.simulate import Scenario, Settings, simulate; "
+            "simulate(Scenario(settings=Settings(t_final=0.05)))")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
+    errs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, timeout=900, check=True).stderr for _ in range(2)]
+    assert errs[0].count(COMPILE_NOTICE) == 1, errs[0]
+    assert COMPILE_NOTICE not in errs[1], errs[1]
+
+
+@pytest.mark.slow
+def test_every_command_that_compiles_announces_it(tmp_path):
+    """Each command in a fresh process with an empty kernel cache says it compiles, once;
+    run again on the warm cache it says nothing."""
+    from auvtrack.core import COMPILE_NOTICE
+
+    spec = tmp_path / "mc.toml"
+    spec.write_text('name = "t"\nscenario = "seed-ct"\nset = ["settings.t_final=0.2"]\n'
+                    'runs = 4\nseed = 1\n[uncertain]\n'
+                    'u = {dist = "uniform", low = 0.9, high = 1.1}\n')
+    commands = {
+        "run": ["run", "--scenario", "seed-ct", "--set", "settings.t_final=0.2"],
+        "montecarlo": ["montecarlo", str(spec), "--out", str(tmp_path / "mc")],
+        "sweep": ["sweep", "--scenario", "seed-ct", "--set", "settings.t_final=0.2", "--x",
+                  "u=0.9:1.1:2", "--no-progress", "--out", str(tmp_path / "sw")],
+        "reproduce": ["reproduce", "--only", "table2", "--horizon", "1", "--quiet", "--out",
+                      str(tmp_path / "rp")],
+        "feasibility": ["feasibility", "--scenario", "seed-ct"],
+        "maneuver": ["maneuver", "turning-circle", "--vehicle", "seed-physical"],
+    }
+    for name, argv in commands.items():
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "src"),
+                   NUMBA_CACHE_DIR=str(tmp_path / f"cache-{name}"))
+        for warm in (False, True):
+            p = subprocess.run([sys.executable, "-m", "auvtrack", *argv], env=env, cwd=tmp_path,
+                               capture_output=True, text=True, timeout=900)
+            assert p.returncode == 0, (name, p.stderr)
+            assert p.stderr.count(COMPILE_NOTICE) == (0 if warm else 1), (name, warm, p.stderr)
+            if "--out" in argv:  # the second run writes its results afresh
+                shutil.rmtree(argv[argv.index("--out") + 1], ignore_errors=True)

@@ -190,8 +190,7 @@ def output_dir(path: Path | None, option: str = "--out", owned=None,
 
 @contextlib.contextmanager
 def notice_if_slow(message: str, after_s: float = 2.0):
-    """Print ``message`` on stderr if the block is still running after ``after_s`` seconds
-    (the first run of a controller compiles its kernel, ~10 s, then caches it on disk)."""
+    """Print ``message`` on stderr if the block is still running after ``after_s`` seconds."""
     timer = threading.Timer(after_s, lambda: print(f"auvtrack: {message}", file=sys.stderr,
                                                    flush=True))
     timer.daemon = True
@@ -204,24 +203,22 @@ def notice_if_slow(message: str, after_s: float = 2.0):
 
 @contextlib.contextmanager
 def run_progress(after_s: float = 3.0):
-    """A progress callback ``(step, n_steps)`` for ``simulate``: says when the kernels compile
-    (the first piece of a run, a few ms of work, still running after 1 s) and shows the
-    progress of a run still going after ``after_s`` on stderr."""
+    """A progress callback ``(step, n_steps)`` for ``simulate``: shows the progress of a run
+    still going after ``after_s`` on stderr (that the kernels compile is said by
+    ``auvtrack.core``, in every command)."""
     t0, shown = time.monotonic(), []
-    with notice_if_slow("compiling the simulation kernels, once (cached on disk afterwards)",
-                        after_s=1.0) as notice:
-        def progress(step: int, n_steps: int) -> None:
-            notice.cancel()
-            if time.monotonic() - t0 >= after_s:
-                print(f"\rauvtrack: simulating, {100 * step / n_steps:.0f} % of the steps",
-                      end="", file=sys.stderr, flush=True)
-                shown.append(True)
 
-        try:
-            yield progress
-        finally:
-            if shown:
-                print(file=sys.stderr)
+    def progress(step: int, n_steps: int) -> None:
+        if time.monotonic() - t0 >= after_s:
+            print(f"\rauvtrack: simulating, {100 * step / n_steps:.0f} % of the steps",
+                  end="", file=sys.stderr, flush=True)
+            shown.append(True)
+
+    try:
+        yield progress
+    finally:
+        if shown:
+            print(file=sys.stderr)
 
 
 def _fmt(value, spec=".4g") -> str:

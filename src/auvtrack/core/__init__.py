@@ -28,6 +28,7 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
 import functools
 import hashlib
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -36,6 +37,7 @@ os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
 
 import numba  # noqa: E402
 from numba import njit  # noqa: E402
+from numba.core import event  # noqa: E402
 
 JIT_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
 TESTED_NUMBA = ((0, 68), (0, 69))  # [low, high) of the versions the fallbacks were checked on
@@ -49,6 +51,28 @@ def _check_svml():
 
 
 _check_svml()
+
+COMPILE_NOTICE = "auvtrack: compiling the simulation kernels, once (cached on disk afterwards)"
+
+
+class _CompileNotice(event.Listener):
+    """Says :data:`COMPILE_NOTICE` on stderr, once per process, when numba starts compiling
+    a function of auvtrack: a cache miss (a kernel loaded from the disk cache compiles
+    nothing, and nothing is said). Every command and the Python API pass through it."""
+
+    shown = False
+
+    def on_start(self, ev):
+        fn = getattr((ev.data or {}).get("dispatcher"), "py_func", None)
+        if not self.shown and getattr(fn, "__module__", "").startswith("auvtrack."):
+            self.shown = True
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
+    def on_end(self, ev):
+        pass
+
+
+event.register("numba:compile", _CompileNotice())
 
 
 @functools.cache

@@ -5,7 +5,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..cli import UsageError, notice_if_slow, output_dir, register
+from ..cli import UsageError, output_dir, register
 
 
 def add_arguments(p) -> None:
@@ -57,8 +57,7 @@ def run(args) -> int:
         raise UsageError(f"--window: must be a positive time in T, got {args.window!r}")
     scenario = load_scenario(args.scenario, args.set)
     out = output_dir(args.out)
-    with notice_if_slow("compiling the simulation kernel (first use only; cached on disk)"):
-        f = analyse(scenario, args.limit, args.window)
+    f = analyse(scenario, args.limit, args.window)
     summary = f.summary()
     if out is not None:
         write_files(out, f, summary)
