@@ -8,7 +8,9 @@ Prints (as a Markdown table, for the README):
 * 10,000 runs of the seed's adaptive scenario (20 T, dt = 1e-3) with ``simulate_batch``,
   and as a Monte Carlo campaign (``montecarlo-adaptive``, writing its results).
 
-Usage: python bench/bench_campaign.py [--runs 10000] [--no-campaign | --campaign-only]
+Usage: python bench/bench_campaign.py [--runs 10000] [--no-campaign | --campaign-only] [--quick]
+(``--quick``: 1 T runs, batches of 10 and at most 40 runs: checks the script, measures nothing.)
+The same figures, with the other ratios of the batch engine, in bench/bench_kernel.py.
 The machine is assumed otherwise idle: the load average is printed beside the figures.
 """
 from __future__ import annotations
@@ -60,10 +62,10 @@ def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
     """The ``montecarlo-adaptive`` campaign (inputs drawn and checked, sensor noise, series
     saved, NetCDF and summaries written, figure) against ``simulate_batch`` of the very
     same runs (their scenarios built beforehand, outside the timing), in one run."""
-    spec = load_spec("montecarlo-adaptive", runs=runs)
     ids = np.arange(runs)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore")  # the seed's adaptive gains warn about SPR
+        spec = load_spec("montecarlo-adaptive", runs=runs)
         scenarios = spec.scenarios(ids)
     simulate_batch(scenarios[:4], save_every=spec.save_every, run_ids=ids[:4])  # compiled
     before = os.getloadavg()[0]
@@ -92,7 +94,10 @@ def main() -> None:
     p.add_argument("--no-campaign", action="store_true")
     p.add_argument("--campaign-only", action="store_true",
                    help="only the campaign against the batch of the same runs")
+    p.add_argument("--quick", action="store_true", help="tiny sizes: checks the script runs")
     args = p.parse_args()
+    if args.quick:
+        args.runs = min(args.runs, 40)
     if args.campaign_only:
         rows = campaign_against_batch(args.runs)
         print("| measure | value |\n| --- | --- |")
@@ -100,7 +105,8 @@ def main() -> None:
             print(f"| {name} | {value} |")
         return
     cores = numba.config.NUMBA_NUM_THREADS
-    sc = adaptive()
+    t_final, n = (1.0, 10) if args.quick else (T_FINAL, 100)
+    sc = adaptive(t_final)
     t0 = time.perf_counter()
     simulate(sc)
     simulate_batch([sc] * 2)
@@ -108,14 +114,14 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.2f}; {cores} cores")
 
     single = per_step_single(sc)
-    one = per_step_batch(sc, 100, 1)
-    many = per_step_batch(sc, 100, cores)
+    one = per_step_batch(sc, n, 1)
+    many = per_step_batch(sc, n, cores)
     efficiency = one / (cores * many)
-    short = adaptive(T_FINAL / 2)
-    lin_n = best_of(lambda: simulate_batch([sc] * 100, workers=1)) / \
-        best_of(lambda: simulate_batch([sc] * 50, workers=1))
-    lin_t = best_of(lambda: simulate_batch([sc] * 50, workers=1)) / \
-        best_of(lambda: simulate_batch([short] * 50, workers=1))
+    short = adaptive(t_final / 2)
+    lin_n = best_of(lambda: simulate_batch([sc] * n, workers=1)) / \
+        best_of(lambda: simulate_batch([sc] * (n // 2), workers=1))
+    lin_t = best_of(lambda: simulate_batch([sc] * (n // 2), workers=1)) / \
+        best_of(lambda: simulate_batch([short] * (n // 2), workers=1))
 
     scenarios = [sc] * args.runs
     t0 = time.perf_counter()
@@ -128,9 +134,10 @@ def main() -> None:
         ("RK4 step in a batch, 1 thread", f"{one * 1e9:.0f} ns ({one / single:.2f}x single)"),
         (f"RK4 step in a batch, {cores} threads (wall / runs)", f"{many * 1e9:.0f} ns"),
         (f"parallel efficiency on {cores} cores", f"{100 * efficiency:.0f} %"),
-        ("cost of 100 runs / 50 runs", f"{lin_n:.2f}"),
-        ("cost of 20 T / 10 T", f"{lin_t:.2f}"),
-        (f"{args.runs:,} adaptive runs (20 T, dt = 1e-3), `simulate_batch`", f"{t_batch:.1f} s"),
+        (f"cost of {n} runs / {n // 2} runs", f"{lin_n:.2f}"),
+        (f"cost of {t_final:g} T / {t_final / 2:g} T", f"{lin_t:.2f}"),
+        (f"{args.runs:,} adaptive runs ({t_final:g} T, dt = 1e-3), `simulate_batch`",
+         f"{t_batch:.1f} s"),
     ]
     if not args.no_campaign:
         rows += campaign_against_batch(args.runs)

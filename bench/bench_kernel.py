@@ -1,23 +1,32 @@
-"""Kernel speed: the batch engine against the single-run kernel, C and
-itself on the previous commit, every ratio measured in the same run.
+"""Kernel speed: the batch engine against the single-run kernel, C, JAX and itself on
+the previous commit, every ratio measured in the same run.
 
-Prints (as a Markdown table, for the README), with the load average before and after:
+Prints (as a Markdown table, for the README: measure, figure, target), with the load
+average before and after:
 
 * per run-step on one thread, for each of the three laws: single run (``Simulation``) and
   batch (``simulate_batch``), and their ratio (target <= 0.4);
 * batch / the same computed-torque loop in C with runs side by side
   (bench/closed_loop_batch.c, gcc -O3), one thread (target <= 1.5);
-* with ``--lanes``, per run-step against the runs per thread advanced side by side (when the
-  batch engine offers lanes);
-* parallel efficiency on all cores (T_1 / (n T_n)), linearity in runs and in steps;
-* 10,000 runs of the seed's adaptive scenario (20 T, dt = 1e-3) with ``simulate_batch``;
-* optionally the ``montecarlo-adaptive`` campaign (``--campaign``).
+* with ``--lanes``, per run-step with 1, 2, 4, 8, 16 runs per thread advanced side by side
+  (when the batch engine has that loop: ``core.sim.BLOCK_RUNS``);
+* parallel efficiency on all cores (T_1 / (n T_n), target >= 90 %), linearity in runs and
+  in steps (cost ratios, 2.00 when linear);
+* JAX ``vmap`` over ``lax.scan`` RK4 / auvtrack on all cores (bench_peers.py; target >= 5,
+  skipped without jax);
+* 10,000 runs of the seed's adaptive scenario (20 T, dt = 1e-3) with ``simulate_batch``
+  (target <= 12 s on 2 cores);
+* with ``--campaign``, the ``montecarlo-adaptive`` campaign of ``--runs`` runs against the
+  bare ``simulate_batch`` of the same runs (bench_campaign.py; target <= 1.2).
+
+``--quick`` shrinks every size (a check that the script works, not a measurement).
 
 ``--against REV`` measures this tree and the commit REV (checked out in a temporary git
 worktree) alternately, in one process group, and prints the ratio of each per-step figure
 (the kernel must be no more than 3 % slower than the previous one).
 
-Usage: python bench/bench_kernel.py [--runs 10000] [--lanes] [--campaign] [--against REV]
+Usage: python bench/bench_kernel.py [--runs 10000] [--lanes] [--campaign] [--quick]
+                                    [--against REV]
 """
 from __future__ import annotations
 
@@ -83,12 +92,21 @@ def per_step_single(sc, repeats=3) -> float:
     return best_of(run, repeats, CPU) / sc.settings.n_steps
 
 
-def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter, **kw) -> float:
-    """A batch's time per run-step (s)."""
+def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter, lanes=None) -> float:
+    """A batch's time per run-step (s), with ``lanes`` runs side by side per thread (None:
+    the engine's default)."""
     from auvtrack.campaign.batch import simulate_batch
-    simulate_batch(scs[:2], workers=workers, **kw)
-    return best_of(lambda: simulate_batch(scs, workers=workers, **kw), repeats, clock) / \
-        (len(scs) * scs[0].settings.n_steps)
+    from auvtrack.core import sim
+    default = getattr(sim, "BLOCK_RUNS", None)
+    if lanes is not None:
+        sim.BLOCK_RUNS = lanes
+    try:
+        simulate_batch(scs[:2], workers=workers)
+        return best_of(lambda: simulate_batch(scs, workers=workers), repeats, clock) / \
+            (len(scs) * scs[0].settings.n_steps)
+    finally:
+        if default is not None:
+            sim.BLOCK_RUNS = default
 
 
 def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3) -> float:
@@ -111,18 +129,18 @@ def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3,
     """ns of CPU time per run-step, one thread: single and batch for each law (and the
     computed-torque batch for each of ``lanes``). Run with NUMBA_NUM_THREADS=1 (see
     :func:`one_thread`), so that the process's CPU time is the one thread's."""
-    import inspect
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.core import sim
     fig = {}
-    has_lanes = "lanes" in inspect.signature(simulate_batch).parameters
+    has_lanes = hasattr(sim, "BLOCK_RUNS")
     for name in LAWS:
         sc = scenario(name, t_final)
         fig[f"{name} single"] = per_step_single(sc, repeats) * 1e9
         fig[f"{name} batch"] = per_step_batch(spread(sc, n_runs), 1, repeats, CPU) * 1e9
     for n in lanes if has_lanes else ():
         if n is not None:
-            fig[f"seed-ct batch, {n} lanes"] = per_step_batch(
-                spread(scenario("seed-ct", t_final), n_runs), 1, repeats, CPU, lanes=n) * 1e9
+            for name in LAWS:
+                fig[f"{name} batch, {n} lanes"] = per_step_batch(
+                    spread(scenario(name, t_final), n_runs), 1, repeats, CPU, lanes=n) * 1e9
     return fig
 
 
@@ -160,6 +178,7 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=10_000)
     p.add_argument("--lanes", action="store_true", help="also scan the lanes per thread")
     p.add_argument("--campaign", action="store_true", help="also the montecarlo-adaptive campaign")
+    p.add_argument("--quick", action="store_true", help="tiny sizes: checks the script runs")
     p.add_argument("--against", metavar="REV", help="compare per-step figures with commit REV")
     p.add_argument("--rounds", type=int, default=3, help="alternations for --against")
     args = p.parse_args()
@@ -169,64 +188,96 @@ def main() -> None:
         rows += against(args.against, args.rounds)
         print_rows(rows, load0)
         return
+    q = args.quick
+    runs = min(args.runs, 40) if q else args.runs
+    t_step, n_step, t_full = (0.5, 8, 1.0) if q else (5.0, 64, T_FINAL)
 
     import numba
     from auvtrack.campaign.batch import simulate_batch
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"load average {load0:.2f}; {cores} cores", flush=True)
 
-    fig = one_thread(ROOT / "src", lanes=(1, 2, 4, 8, 16) if args.lanes else (None,))
+    fig = one_thread(ROOT / "src", n_runs=n_step, t_final=t_step, repeats=2 if q else 3,
+                     lanes=(1, 2, 4, 8, 16) if args.lanes else (None,))
     for name in LAWS:
         single, batch = fig[f"{name} single"], fig[f"{name} batch"]
-        rows.append((f"{name}: RK4 step, single run / in a batch of 64, 1 thread (CPU time)",
-                     f"{single:.0f} ns / {batch:.0f} ns = **{batch / single:.2f}**"))
-    c_ns = c_side_by_side(64, 5000) * 1e9
+        rows.append((f"{name}: RK4 step, batch of {n_step} / single run, 1 thread (CPU time)",
+                     f"{batch:.0f} ns / {single:.0f} ns = **{batch / single:.2f}**", "<= 0.4"))
+    c_ns = c_side_by_side(n_step, 500 if q else 5000) * 1e9
     ct = fig["seed-ct batch"]
     rows.append(("seed-ct batch / the loop in C with runs side by side (gcc -O3), 1 thread",
-                 f"{ct:.0f} ns / {c_ns:.0f} ns = **{ct / c_ns:.2f}**"))
+                 f"{ct:.0f} ns / {c_ns:.0f} ns = **{ct / c_ns:.2f}**", "<= 1.5"))
     for key in fig:
         if "lanes" in key:
-            rows.append((f"{key} per thread, 1 thread (CPU time)", f"{fig[key]:.0f} ns"))
-    sc = scenario("seed-adaptive")
-    scs = spread(sc, 200)
+            base = fig[key.split(",")[0]]
+            rows.append((f"{key} side by side per thread / the default batch, 1 thread "
+                         "(CPU time)", f"{fig[key]:.0f} ns / {base:.0f} ns = "
+                         f"{fig[key] / base:.2f}", ""))
+    sc = scenario("seed-adaptive", t_full)
+    n_eff = 20 if q else 200
+    scs = spread(sc, n_eff)
     one = per_step_batch(scs, 1)
     many = per_step_batch(scs, cores)
-    rows.append((f"seed-adaptive batch of 200, {cores} threads (wall / run-steps)",
-                 f"{many * 1e9:.0f} ns: parallel efficiency **{100 * one / (cores * many):.0f} %**"))
-    half = scenario("seed-adaptive", T_FINAL / 2)
+    rows.append((f"seed-adaptive batch of {n_eff}, {cores} threads (wall / run-steps)",
+                 f"{many * 1e9:.0f} ns: parallel efficiency **{100 * one / (cores * many):.0f} %**",
+                 ">= 90 %"))
+    half = scenario("seed-adaptive", t_full / 2)
+    h = n_eff // 2
     lin_n = best_of(lambda: simulate_batch(scs, workers=1)) / \
-        best_of(lambda: simulate_batch(scs[:100], workers=1))
-    lin_t = best_of(lambda: simulate_batch(scs[:100], workers=1)) / \
-        best_of(lambda: simulate_batch(spread(half, 100), workers=1))
-    rows.append(("cost of 200 runs / 100 runs; of 20 T / 10 T (1 thread)",
-                 f"{lin_n:.2f}; {lin_t:.2f}"))
-    runs = spread(sc, args.runs)
+        best_of(lambda: simulate_batch(scs[:h], workers=1))
+    lin_t = best_of(lambda: simulate_batch(scs[:h], workers=1)) / \
+        best_of(lambda: simulate_batch(spread(half, h), workers=1))
+    rows.append((f"cost of {n_eff} runs / {h} runs; of {t_full:g} T / {t_full / 2:g} T (1 thread)",
+                 f"{lin_n:.2f}; {lin_t:.2f}", "2.00; 2.00 (linear)"))
+    rows += peers(40 if q else 2000, 200 if q else 10_000)
+    t_batch = ten_thousand(spread(scenario("seed-adaptive", t_full), runs))
+    rows.append((f"{runs:,} runs of seed-adaptive ({t_full:g} T, dt = 1e-3), `simulate_batch`, "
+                 f"{cores} threads", f"**{t_batch:.1f} s**", "<= 12 s (10,000 runs of 20 T)"))
+    if args.campaign:
+        from bench_campaign import campaign_against_batch
+        rows += campaign_against_batch(runs)
+    print_rows(rows, load0)
+
+
+def ten_thousand(runs) -> float:
+    """Wall time of ``simulate_batch`` over ``runs`` (s), every run stable."""
+    from auvtrack.campaign.batch import simulate_batch
     t0 = time.perf_counter()
     batch = simulate_batch(runs)
-    t_batch = time.perf_counter() - t0
+    t = time.perf_counter() - t0
     assert all(m["verdict"] == "stable" for m in batch.metrics)
-    rows.append((f"{args.runs:,} runs of seed-adaptive (20 T, dt = 1e-3), `simulate_batch`, "
-                 f"{cores} threads", f"**{t_batch:.1f} s**"))
-    if args.campaign:
-        from auvtrack.campaign import load_spec, run_campaign
-        out = tempfile.mkdtemp(prefix="bench-campaign-")
-        try:
-            spec = load_spec("montecarlo-adaptive", runs=args.runs)
-            t0 = time.perf_counter()
-            r = run_campaign(spec, out, progress=None)
-            t_campaign = time.perf_counter() - t0
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
-        rows.append((f"{args.runs:,}-run campaign `montecarlo-adaptive` (inputs drawn, "
-                     "results written)", f"{t_campaign:.1f} s, {r.aggregate['failures']} failures"))
-    print_rows(rows, load0)
+    return t
+
+
+def peers(n_runs: int, n_steps: int) -> list:
+    """JAX / auvtrack on all cores (wall time per run-step), as bench_peers.py measures it."""
+    try:
+        import jax  # noqa: F401
+    except ModuleNotFoundError:
+        return [("JAX `vmap` over `lax.scan` RK4 / auvtrack", "skipped: jax not installed "
+                 "(pip install 'auvtrack[bench]')", ">= 5x")]
+    import numpy as np
+    from auvtrack.campaign.batch import simulate_batch
+    from bench_peers import jax_loop
+    dt = 1e-3
+    scs = spread(scenario("seed-ct", n_steps * dt), n_runs)
+    simulate_batch(scs[:2])
+    t_ours = best_of(lambda: simulate_batch(scs))
+    f = jax_loop(n_runs, n_steps, dt)
+    psi0 = np.radians(30.0 + 0.01 * np.arange(n_runs))
+    f(psi0).block_until_ready()  # compiled
+    t_jax = best_of(lambda: f(psi0).block_until_ready())
+    per = 1e9 / (n_runs * n_steps)
+    return [(f"seed-ct, {n_runs} runs x {n_steps} steps, all cores: JAX `vmap` over "
+             "`lax.scan` RK4 / auvtrack `simulate_batch` (wall per run-step)",
+             f"{t_jax * per:.0f} ns / {t_ours * per:.0f} ns = **{t_jax / t_ours:.1f}x**", ">= 5x")]
 
 
 def print_rows(rows, load0) -> None:
     print(f"\nload average before {load0:.2f}, after {os.getloadavg()[0]:.2f}\n")
-    print("| measure | figure |\n| --- | --- |")
-    for name, value in rows:
-        print(f"| {name} | {value} |")
+    print("| measure | figure | target |\n| --- | --- | --- |")
+    for name, value, *target in rows:
+        print(f"| {name} | {value} | {target[0] if target else ''} |")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -16,8 +18,10 @@ from auvtrack.actuators import Rudders
 from auvtrack.campaign.batch import simulate_batch
 from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
 from auvtrack.core import JIT_OPTIONS
+from auvtrack.currents import Current
 from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
 from auvtrack.references import SumOfSines
+from auvtrack.scenarios import load_scenario
 from auvtrack.simulate import Scenario, Settings, simulate
 from auvtrack.vehicle import Coefficients
 
@@ -48,6 +52,13 @@ def variants(law):
                                                                rate_limit_deg_per_T=80.0)),
         "varied": dataclasses.replace(base, variations=(ParameterVariation(relative_amplitude=0.3),),
                                       disturbances=(StepDisturbance("both", 0.1, 0.2, 1.0),)),
+        "current": dataclasses.replace(
+            base, current=Current(speed_U=0.1, direction_deg=40.0, speed_std_U=0.03,
+                                  direction_std_deg=10.0, speed_time_constant_T=0.5)),
+        "current_noise_held": dataclasses.replace(
+            base, current=Current(speed_U=0.05, direction_deg=100.0, direction_std_deg=5.0),
+            noise=SensorNoise(psi_deg=0.2, seed=5),
+            settings=dataclasses.replace(s, control_period=0.02)),
         "fails_early": dataclasses.replace(
             base, disturbances=(StepDisturbance("bow", 8.0, 0.1, 3.0),),
             settings=dataclasses.replace(s, max_error_y=0.05)),
@@ -75,6 +86,26 @@ def test_every_run_equals_simulate_wherever_it_sits(law):
                                run_ids=[5] * len(order))
         for i, name in enumerate(order):
             assert_same(batch.result(i), singles[name], (law, workers, i, name))
+
+
+def test_path_following_runs_equal_simulate_wherever_they_sit():
+    """Guidance (line of sight, integral line of sight with a current, the seed's computed
+    torque on the path) beside runs that end early."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cases = {}
+        for name, t in (("path-straight-los", 3.0), ("path-lawnmower-ilos", 8.0),
+                        ("path-straight-seed-ct", 3.0)):
+            sets = [f"settings.t_final={t}", "settings.save_every=9"]
+            cases[name] = load_scenario(name, sets)
+            cases[name + " fails"] = load_scenario(name, [*sets, "settings.max_error_y=0.3"])
+    singles = {name: simulate(sc, run_id=2) for name, sc in cases.items()}
+    assert {s.verdict for s in singles.values()} == {"stable", "diverged"}
+    order = [n for n in sorted(cases) for _ in range(3)]
+    batch = simulate_batch([cases[n] for n in order], save_every=None, workers=1,
+                           run_ids=[2] * len(order))
+    for i, name in enumerate(order):
+        assert_same(batch.result(i), singles[name], (i, name))
 
 
 def test_no_fast_math_and_no_vector_math_library():
