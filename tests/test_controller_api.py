@@ -223,3 +223,33 @@ def test_cli_unknown_kind_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "cannot import 'not_a_module_q'" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_readme_montecarlo_spec_runs_the_users_law(tmp_path, capsys, user_module):
+    """The README's campaign spec of the user's law, with 6 of its 1,000 runs: every run
+    equals the same campaign flown by the built-in computed torque (an independent law)."""
+    section = (ROOT / "README.md").read_text().split("## Your own controller", 1)[1]
+    spec = re.search(r"```toml\n# my-ct-montecarlo.toml\n(.*?)```", section, re.S).group(1)
+    assert "runs = 1000" in spec and 'scenario = "my-ct.toml"' in spec
+    command = re.search(r"^.*auvtrack montecarlo my-ct-montecarlo.toml --runs 1000.*$", section,
+                        re.M)
+    assert command, "the README shows no 1,000-run command"
+    builtin = USER_TOML.replace(f'kind = "{KIND}"\nlam', 'kind = "computed_torque"\nlambda')
+    assert builtin != USER_TOML
+    rows = {}
+    for label, scenario in (("mine", USER_TOML), ("builtin", builtin)):
+        folder = tmp_path / label
+        folder.mkdir()
+        _write(folder, scenario, "my-ct.toml")
+        spec_file = _write(folder, spec, "my-ct-montecarlo.toml")
+        assert main(["montecarlo", str(spec_file), "--runs", "6", "--chunk-runs", "3",
+                     "--out", str(folder / "mc"), "--no-progress"]) == 0
+        with open(folder / "mc" / "summary.csv") as f:
+            rows[label] = list(csv.DictReader(f))
+    assert len(rows["mine"]) == len(rows["builtin"]) == 6
+    for a, b in zip(rows["mine"], rows["builtin"]):
+        assert a["verdict"] == b["verdict"] and a["failed"] == b["failed"]
+        assert a["u"] == b["u"] and a["coefficients.N_v"] == b["coefficients.N_v"]
+        for name in ("rms_error_y_L", "tail_max_error_psi_deg", "max_abs_rudder_cmd_deg"):
+            assert float(a[name]) == pytest.approx(float(b[name]), rel=1e-10)
+    capsys.readouterr()

@@ -98,3 +98,25 @@ def test_closed_loop_refuses_what_has_no_continuous_model():
         closed_loop_system(load_scenario("seed-ct", ["noise.y=0.01"]))
     with pytest.raises(ValueError, match="control_period"):
         closed_loop_system(load_scenario("seed-ct", ["settings.control_period=0.01"]))
+
+
+@pytest.mark.parametrize("velocity", ["water", "ground"])
+def test_closed_loop_with_a_constant_current_agrees_with_simulate(velocity):
+    """A constant current 0.2 U toward 45°: python-control integrating the bridged loop
+    gives the compiled run (x over ground too) within 1e-6 over 10 T, with the law measuring
+    the sway velocity through the water or over ground."""
+    sc = load_scenario("seed-ct", ["settings.t_final=10", "settings.save_every=20",
+                                   "current.speed_U=0.2", "current.direction_deg=45",
+                                   f"current.velocity={velocity}"])
+    sys, out, res = _against_simulate(sc)
+    y = np.asarray(out.outputs)
+    assert np.max(np.abs(y[0] - res.column("x_L"))) < 1e-6
+    still = simulate(load_scenario("seed-ct", ["settings.t_final=10", "settings.save_every=20"]))
+    drift = 0.2 * np.cos(np.radians(45)) * 10  # V_x t at t = 10 T, L
+    assert np.max(np.abs(res.column("x_L") - still.column("x_L"))) > 0.5 * drift
+
+
+def test_closed_loop_refuses_a_gauss_markov_current():
+    with pytest.raises(ValueError, match="Gauss-Markov current"):
+        closed_loop_system(load_scenario("seed-ct", ["current.speed_U=0.2",
+                                                     "current.speed_std_U=0.05"]))

@@ -12,7 +12,8 @@ Layout (dimensions run, input, time)::
 Every variable has ``long_name``, every numeric one ``units`` (UDUNITS: "1" for the
 normalized L, U and T of the seed, "degree" for angles; the long name says which); no CF
 standard name applies to a normalized, model-frame quantity. Attributes: format, spec hash,
-code fingerprint, provenance, run range, seed, campaign name.
+code fingerprint, law fingerprint (the source of a user's law, :func:`law_fingerprint`),
+provenance, run range, seed, campaign name.
 :func:`compute_chunk` is what an in-process run and a Dask worker both execute.
 """
 from __future__ import annotations
@@ -20,7 +21,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import inspect
 import json
+import sys
+import sysconfig
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -247,7 +251,9 @@ def chunk_dataset(spec: CampaignSpec, start: int, stop: int, inputs: dict,
                    "(units \"1\"), angles in degrees. Missing values (a series after its run "
                    "ended, a metric without samples) are NaN, the variables' _FillValue.",
         "format": FORMAT, "campaign": spec.name, "spec_hash": spec.hash,
-        "code_fingerprint": code_fingerprint(), "seed": spec.seed, "run_start": start,
+        "code_fingerprint": code_fingerprint(), "law_fingerprint": law_fingerprint(spec)[0],
+        "law_sources": json.dumps(law_fingerprint(spec)[1]), "seed": spec.seed,
+        "run_start": start,
         "run_stop": stop, "dt_T": spec.base.settings.dt, "t_final_T": spec.base.settings.t_final,
         "failure": json.dumps(dict(spec.failure)),
         "choices": json.dumps({u.key: [str(v) for v in u.dist.values]
@@ -266,6 +272,103 @@ def input_matrix(ds: xr.Dataset) -> np.ndarray:
 
 
 code_fingerprint()
+
+
+# --- the user's law: its source is part of what decides the numbers ---------------------
+
+_PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+_INSTALLED = tuple({Path(p).resolve() for k, p in sysconfig.get_paths().items()
+                    if k in ("stdlib", "platstdlib", "purelib", "platlib")})
+
+
+def _law_dirs(controller_type: type) -> tuple[Path, ...]:
+    """Where a law's own source may be: anywhere but auvtrack, the standard library and
+    installed packages — except the law's own package (or module), wherever it is
+    installed."""
+    top = sys.modules.get(controller_type.__module__.split(".")[0])
+    file = getattr(top, "__file__", None)
+    if not file:
+        return ()
+    path = Path(file).resolve()
+    return (path.parent if getattr(top, "__path__", None) else path,)
+
+
+def _is_law_file(path: Path, own: tuple[Path, ...]) -> bool:
+    if _PACKAGE_ROOT in path.parents or not path.is_file():
+        return False
+    if any(d == path or d in path.parents for d in own):
+        return True
+    return not any(d in path.parents for d in _INSTALLED)
+
+
+def _code_files(fn, own, seen: set, files: set) -> None:
+    """Source files of the Python function ``fn`` (or the compiled function wrapping it) and
+    of the compiled or plain functions it calls by name (``helper(...)``,
+    ``module.helper(...)``), recursively, as far as they are the law's (:func:`_is_law_file`)."""
+    fn = getattr(fn, "__func__", fn)  # staticmethod, classmethod
+    fn = getattr(fn, "py_func", fn)   # a compiled function
+    code = getattr(fn, "__code__", None)
+    if code is None or id(fn) in seen:
+        return
+    seen.add(id(fn))
+    path = Path(code.co_filename).resolve()
+    if not _is_law_file(path, own):
+        return
+    files.add(path)
+    names, stack = set(), [code]
+    while stack:  # the names used by the function and by the functions nested in it
+        c = stack.pop()
+        names.update(c.co_names)
+        stack.extend(k for k in c.co_consts if hasattr(k, "co_names"))
+    scope = getattr(fn, "__globals__", {})
+    for name in names:
+        obj = scope.get(name)
+        if inspect.ismodule(obj):
+            for attr in names:
+                _code_files(getattr(obj, attr, None), own, seen, files)
+        elif obj is not None:
+            _code_files(obj, own, seen, files)
+
+
+def law_files(controller_type: type) -> tuple[Path, ...]:
+    """The files holding a law's own source: the modules of its class (and of its base
+    classes), of its methods and compiled functions and of the helpers they call, outside
+    auvtrack (whose source :func:`code_fingerprint` covers), the standard library and
+    installed packages other than the law's own. Empty for a built-in law."""
+    own = _law_dirs(controller_type)
+    files: set = set()
+    seen: set = set()
+    for cls in controller_type.__mro__:
+        try:
+            path = Path(inspect.getsourcefile(cls) or "").resolve()
+        except TypeError:  # a built-in type (object)
+            continue
+        if _is_law_file(path, own):
+            files.add(path)
+        for member in vars(cls).values():
+            _code_files(member, own, seen, files)
+    for k in getattr(controller_type, "kernels", ()):
+        _code_files(k, own, seen, files)
+    return tuple(sorted(files))
+
+
+@functools.lru_cache(maxsize=64)
+def _law_fingerprint(controller_type: type) -> tuple[str, tuple[str, ...]]:
+    files = law_files(controller_type)
+    if not files:
+        return "built-in", ()
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16], tuple(p.name for p in files)
+
+
+def law_fingerprint(spec: CampaignSpec) -> tuple[str, tuple[str, ...]]:
+    """(hash, file names) of the source of the campaign's law as this process loaded it
+    (read once per law class): a user's law edited since a chunk was computed gives
+    another hash, and the chunk is computed again. ``"built-in"`` for auvtrack's laws."""
+    return _law_fingerprint(type(spec.base.controller))
 
 
 def compute_chunk(transport: dict, start: int, stop: int, threads: int | None = None) -> xr.Dataset:

@@ -26,7 +26,8 @@ from . import aggregate as agg
 from . import store
 from .batch import thread_count
 from . import packing
-from .chunks import SIGNALS, code_fingerprint, compute_chunk, input_matrix, input_variable
+from .chunks import (SIGNALS, code_fingerprint, compute_chunk, input_matrix, input_variable,
+                     law_fingerprint)
 from .progress import Progress
 from .spec import METRIC_NAMES, CampaignSpec
 
@@ -91,8 +92,10 @@ def validate_draws(spec: CampaignSpec, block: int = 20000, stream=None,
 
 def _load_done(spec: CampaignSpec, out: Path, code: str) -> tuple[list, list]:
     """(finished chunk ranges, chunk ranges to compute), checking the finished ones: a
-    chunk that cannot be read or whose content differs from its hash is computed again."""
+    chunk that cannot be read, whose content differs from its hash, or computed with
+    another version of a user's law (its source edited since) is computed again."""
     done, todo = [], []
+    law, law_files = law_fingerprint(spec)
     for start, stop in spec.chunks():
         path = store.chunk_path(out, start, stop)
         if path.exists():
@@ -102,10 +105,17 @@ def _load_done(spec: CampaignSpec, out: Path, code: str) -> tuple[list, list]:
                 ds = None
             if ds is not None:
                 store.check_chunk(ds, path, spec.hash, code, start, stop)
-            if ds is None or not store.chunk_intact(path):
-                why = "unreadable" if ds is None else "changed since it was written (its " \
-                    "content hash differs)" if store.hash_path(path).exists() else \
-                    "without its content hash (stopped before it was recorded)"
+            other_law = ds is not None and ds.attrs.get("law_fingerprint") != law
+            if ds is None or other_law or not store.chunk_intact(path):
+                if ds is None:
+                    why = "unreadable"
+                elif other_law:
+                    why = f"computed with another version of the law's source " \
+                        f"({', '.join(law_files)})"
+                elif store.hash_path(path).exists():
+                    why = "changed since it was written (its content hash differs)"
+                else:
+                    why = "without its content hash (stopped before it was recorded)"
                 warnings.warn(f"{path}: {why}, computing it again")
                 path.unlink()
                 store.hash_path(path).unlink(missing_ok=True)
@@ -213,7 +223,8 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
     done, todo = _load_done(spec, out, code)
     with store.uninterrupted():
         io.atomic_write_text(out / "spec.json", io.to_json(
-            {"spec_hash": spec.hash, "code_fingerprint": code, "label": spec.label,
+            {"spec_hash": spec.hash, "code_fingerprint": code,
+             "law_fingerprint": law_fingerprint(spec)[0], "label": spec.label,
              "runs": spec.runs, "chunk_runs": spec.chunk_runs, "spec": spec.data,
              "provenance": provenance(spec.sha256)}))
     with Progress(spec.runs, f"{spec.name}", done=sum(b - a for a, b in done),
@@ -223,6 +234,9 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
             if ds.attrs.get("code_fingerprint") != code:
                 raise ConfigError("a worker runs other auvtrack code (fingerprint "
                                   f"{ds.attrs.get('code_fingerprint')}, here {code})")
+            if ds.attrs.get("law_fingerprint") != law_fingerprint(spec)[0]:
+                raise ConfigError("a worker runs another version of the law's source "
+                                  f"({', '.join(law_fingerprint(spec)[1])})")
             store.write_chunk(store.chunk_path(out, start, stop), ds)
             bar.advance(stop - start)
 

@@ -3,9 +3,9 @@
 ``plant_system(vehicle)`` is Eqs. (21)-(25) (with the vehicle's cross-flow drag if enabled)
 as a ``control.NonlinearIOSystem``; ``closed_loop_system(scenario)`` adds the scenario's law
 (its compiled ``command`` and ``state_rate``, called from Python), reference, rudder limit
-and servo, step disturbances and parameter variation — the loop ``simulate`` integrates,
-in continuous time, so that python-control's ``linearize``, ``find_eqpt``, ``interconnect``
-and ``input_output_response`` apply. Units are in the signal names; angles inside the
+and servo, step disturbances, parameter variation and a constant ocean current — the loop
+``simulate`` integrates, in continuous time, so that python-control's ``linearize``,
+``find_eqpt``, ``interconnect`` and ``input_output_response`` apply. Units are in the signal names; angles inside the
 states are radians (those of the equations), rudders degrees (Eqs. 21-22).
 """
 from __future__ import annotations
@@ -51,13 +51,14 @@ class _Plant:
         kv.plant_matrices(self.cbuf, self.pm)
         return self.cbuf[kv.U], du
 
-    def rates(self, t, s, stern, bow, sway_force=0.0, yaw_moment=0.0):
-        """(d[x, y, ψ, v, r]/dt, ÿ, ψ̈) at t for rudders (deg) and external loads."""
+    def rates(self, t, s, stern, bow, sway_force=0.0, yaw_moment=0.0, cx=0.0, cy=0.0):
+        """(d[x, y, ψ, v, r]/dt, ÿ, ψ̈) at t for rudders (deg), external loads and a
+        current (cx, cy) over ground (U; v is then the sway velocity through the water)."""
         u, du = self.coefficients_at(t)
         ds = np.empty(kv.N_PLANT)
         ydd, psidd = kv.plant_rhs(self.pm, u, du, s, math.cos(s[kv.PSI]), math.sin(s[kv.PSI]),
                                   stern, bow, sway_force, yaw_moment, self.drag_xi,
-                                  self.drag_w, 0.0, 0.0, ds)  # no current in the bridge
+                                  self.drag_w, cx, cy, ds)
         return ds, ydd, psidd, u
 
 
@@ -86,15 +87,21 @@ def closed_loop_system(scenario, name: str | None = None):
     then the controller state (``controller.state_names``). Inputs ``delta_s_dist_deg``,
     ``delta_b_dist_deg`` add to the applied rudders (zero for the scenario itself). Outputs:
     the plant states, then the applied ``delta_s_deg``, ``delta_b_deg``.
-    ``system.initial_state`` is the scenario's x0 (a numpy array). Refused (ValueError):
-    sensor noise and a control period, which no continuous-time system has, and path
-    following (its guidance stage is not bridged). The adaptive
-    law's projection after each step is left out: its rate is already zero at the bounds.
+    ``system.initial_state`` is the scenario's x0 (a numpy array). A constant current
+    enters as ``simulate`` has it (kinematics over ground, hydrodynamics through the water,
+    the law measuring v through the water or over ground, ``auvtrack.currents``). Refused
+    (ValueError): sensor noise, a Gauss-Markov current and a control period, which no
+    deterministic continuous-time system has, and path following (its guidance stage is
+    not bridged). The adaptive law's projection after each step is left out: its rate is
+    already zero at the bounds.
     """
     control = _control()
     if any(scenario.noise.std()):
         raise ValueError("closed_loop_system: sensor noise has no continuous-time model; "
                          "set the [noise] levels to 0")
+    if scenario.current.varying:
+        raise ValueError("closed_loop_system: a Gauss-Markov current (current.speed_std_U or "
+                         "direction_std_deg > 0) is random; bridge a constant current only")
     if scenario.settings.control_period > 0:
         raise ValueError("closed_loop_system: a sampled law (settings.control_period > 0) is "
                          "no continuous-time system; set control_period = 0")
@@ -112,16 +119,16 @@ def closed_loop_system(scenario, name: str | None = None):
     meas = np.empty(8)
     dcs = np.empty(ncs)
     ref_args = (k.sines, k.offset, k.breaks, k.coefs, k.npieces)
+    cx, cy = scenario.current.velocity_U()
+    ground_v = scenario.current.velocity == "ground"
+    no_noise = np.zeros(ksim.N_PLANT + 1)
 
     def loop(t, x, u):
         x = np.asarray(x, dtype=float)
         s, z = x[:ksim.N_PLANT], np.ascontiguousarray(x[ns:])
         reference(float(t), *ref_args, ref)
         u_fwd, _ = plant.coefficients_at(t)
-        c, sn = math.cos(s[kv.PSI]), math.sin(s[kv.PSI])
-        meas[:5] = s
-        meas[5] = u_fwd * sn + s[kv.V] * c
-        meas[6], meas[7] = c, sn
+        ksim.measure(s, no_noise, u_fwd, cx, cy, ground_v, meas)  # as the kernel measures
         cmd = command(float(t), meas, ref, k.cp, z)
         sat = [min(lim, max(-lim, float(v))) for v in cmd]
         dx = np.empty(x.size)
@@ -133,7 +140,7 @@ def closed_loop_system(scenario, name: str | None = None):
         for ch, mag, t0, t1 in k.dist:
             if t0 <= t < t1:
                 loads[int(ch)] += mag  # DIST_STERN, DIST_BOW, DIST_SWAY, DIST_YAW = 0..3
-        ds, ydd, psidd, _ = plant.rates(t, s, *loads)
+        ds, ydd, psidd, _ = plant.rates(t, s, *loads, cx, cy)
         dx[:ksim.N_PLANT] = ds
         if ncs:
             state_rate(float(t), meas, ref, k.cp, z, ydd, psidd, dcs)
