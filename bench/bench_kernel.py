@@ -57,11 +57,11 @@ def scenario(name: str, t_final: float = T_FINAL, **sets):
 
 
 def spread(sc, n: int):
-    """``n`` copies of ``sc`` with initial headings 30° + 0.01° i (independent runs)."""
+    """``n`` copies of ``sc`` with initial headings 30° + 0.01° (i mod 2000) (independent
+    runs, all well away from the cos ψ = 0 singularity)."""
     import dataclasses
-    return [dataclasses.replace(sc, initial=dataclasses.replace(sc.initial,
-                                                                psi_deg=30.0 + 0.01 * i))
-            for i in range(n)]
+    return [dataclasses.replace(sc, initial=dataclasses.replace(
+        sc.initial, psi_deg=30.0 + 0.01 * (i % 2000))) for i in range(n)]
 
 
 def best_of(fn, repeats: int = 3, clock=time.perf_counter) -> float:

@@ -144,3 +144,68 @@ def test_every_command_that_compiles_announces_it(tmp_path):
             assert p.stderr.count(COMPILE_NOTICE) == (0 if warm else 1), (name, warm, p.stderr)
             if "--out" in argv:  # the second run writes its results afresh
                 shutil.rmtree(argv[argv.index("--out") + 1], ignore_errors=True)
+
+
+HELPERS = '''
+from numba import njit
+
+SCALE = {scale}
+
+
+@njit
+def scaled(x):
+    return SCALE * x
+'''
+
+LAW_WITH_HELPER = '''
+from dataclasses import dataclass
+from typing import ClassVar
+
+from numba import njit
+
+import helpers
+from auvtrack.controllers import ComputedTorque, Kernels
+from auvtrack.core import controllers as kc
+
+
+@njit
+def my_command(t, meas, ref, cp, cs):
+    """Computed torque with its rudder commands scaled by a helper in another module."""
+    ey, eyd, ep, epd = kc.tracking_errors(meas, ref)
+    mu, nu = kc.ct_servo(ref, ey, eyd, ep, epd, cp[kc.CT_LAM1], cp[kc.CT_LAM2])
+    stern, bow = kc.invert_model(mu, nu, meas, cp)
+    return helpers.scaled(stern), helpers.scaled(bow)
+
+
+@dataclass(frozen=True)
+class MyLaw(ComputedTorque):
+    kernels: ClassVar[Kernels] = Kernels(my_command, kc.no_state_rate, kc.no_post_step)
+'''
+
+
+@pytest.mark.slow
+def test_a_helper_edited_in_another_module_is_compiled_again(tmp_path):
+    """What numba compiles into a law includes a helper of another module and that module's
+    constant: editing the constant recompiles (the result is that of an empty cache), and a
+    process that cannot import the law's modules still runs a built-in law on that cache."""
+    (tmp_path / "mylaw.py").write_text(LAW_WITH_HELPER)
+    (tmp_path / "helpers.py").write_text(HELPERS.format(scale=1.0))
+    full = run(tmp_path, ROOT / "src")
+    builtin = run(tmp_path, ROOT / "src", None, "builtin")
+    assert full["y"] == builtin["y"]  # scale 1: the built-in law, bit for bit
+    (tmp_path / "helpers.py").write_text(HELPERS.format(scale=0.5))
+    edited = run(tmp_path, ROOT / "src")
+    assert edited["misses"] >= 1 and edited["y"] != full["y"]
+    fresh_dir = tmp_path / "fresh"
+    fresh_dir.mkdir()
+    for name in ("mylaw.py", "helpers.py"):
+        shutil.copy(tmp_path / name, fresh_dir / name)
+    assert run(fresh_dir, ROOT / "src")["y"] == edited["y"]  # an empty cache agrees
+    # The shared cache index now names mylaw's modules; elsewhere they cannot be imported.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", RUN, "builtin"], env=env, capture_output=True,
+                         text=True, cwd=elsewhere, timeout=900)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1])["y"] == builtin["y"]

@@ -83,7 +83,7 @@ BAD = [
     ("huge save_every", GOOD, ["--set", "settings.save_every=100000000000000000000"],
      "save_every: 100000000000000000000 is out of range"),
     ("tiny dt", GOOD.replace("t_final = 2.0", "t_final = 1000.0\ndt = 1e-308"), [],
-     "settings: dt = 1e-308 out of range for computing"),
+     "t_final/dt = inf steps; at most 1e+10"),
     ("huge heading", GOOD, ["--set", "initial.psi_deg=1e300"], "psi_deg: 1e+300 is out of range"),
     ("huge y", GOOD, ["--set", "initial.y=1e308"], "initial.y: 1e+308 is out of range"),
     # a kind that is no string

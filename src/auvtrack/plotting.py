@@ -94,7 +94,8 @@ def draw_top_down(ax, result: Result, n_hulls: int = N_HULLS) -> float:
             ax.fill(hull[:, 0], hull[:, 1], facecolor="none", edgecolor="k", lw=0.8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [L]")
-    ax.set_ylabel("y [L]")
+    ax.set_ylabel("y [L] (starboard down)")
+    ax.invert_yaxis()  # seen from above: +y is to starboard of +x, ψ > 0 turns clockwise
     ax.grid(alpha=0.3)
     return scale
 
@@ -206,7 +207,8 @@ def animate(result: Result, path: Path, n_frames: int = ANIMATION_FRAMES,
     ax.set_ylim(ally.min() - pad, ally.max() + pad)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [L]")
-    ax.set_ylabel("y [L]")
+    ax.set_ylabel("y [L] (starboard down)")
+    ax.invert_yaxis()  # seen from above: +y is to starboard of +x, ψ > 0 turns clockwise
     ax.grid(alpha=0.3)
     moving = dict(animated=True)
     track, = ax.plot([], [], color=TRACK_COLOR, lw=1.3, label="vehicle", **moving)

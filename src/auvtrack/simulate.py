@@ -81,19 +81,20 @@ class Settings:
         positive("dt", self.dt)
         positive("t_final", self.t_final)
         check(self.save_every >= 0, "save_every must be >= 0 (0: save nothing)")
+        steps = self.t_final / self.dt  # may overflow to inf: checked before it is rounded
+        check(steps <= MAX_STEPS, f"t_final/dt = {steps:.3g} steps; at most "
+              f"{MAX_STEPS:.0e} (a larger dt or a shorter run)")
         check(abs(self.n_steps * self.dt - self.t_final) <= 1e-9 * self.t_final,
               f"t_final = {self.t_final} is not a whole number of steps dt = {self.dt}")
         check(self.control_period >= 0, "control_period must be >= 0")
         if self.control_period > 0:
             h = self.control_period / self.dt
-            check(abs(h - round(h)) < 1e-9 and round(h) >= 1,
+            check(h <= MAX_STEPS and abs(h - round(h)) < 1e-9 and round(h) >= 1,
                   "control_period must be a whole number of steps dt")
         positive("max_error_y", self.max_error_y)
         positive("max_error_psi_deg", self.max_error_psi_deg)
         positive("max_rudder_deg", self.max_rudder_deg)
         check(0 < self.tail_fraction <= 1, "tail_fraction must be in (0, 1]")
-        check(self.n_steps <= MAX_STEPS, f"t_final/dt = {self.n_steps:.3g} steps; at most "
-              f"{MAX_STEPS:.0e} (a larger dt or a shorter run)")
         check(self.n_saved <= MAX_SAVED, f"saving every {self.save_every} steps keeps "
               f"{self.n_saved:.3g} samples; at most {MAX_SAVED:.0e} (raise save_every)")
 

@@ -16,12 +16,16 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
 - a stable identity: numba keys its disk cache on the argument types, and a kernel
   argument's type is its dispatcher, whose identity is by default a random UUID drawn in each
   process, so such entries are never found again (each process recompiles, ~10 s). Here a
-  dispatcher's identity is its qualified name and a hash of its module's source, the same in
-  every process (:func:`stable_identity`; a user's law gets it when a scenario uses it).
+  dispatcher's identity is its qualified name and a hash of what numba compiles into it
+  (:func:`code_identity`: its module's source, the sources of the compiled helpers it calls,
+  in any module, and the global constants it reads), the same in every process
+  (:func:`stable_identity`; a user's law gets it when a scenario uses it).
   Fallback: per-process identities (correct, recompiles in each process);
 - package-wide invalidation: kernels inline helpers from the other modules of this package,
   but numba only checks the kernel's own file, so the cache stamp also covers every module
-  of ``core``. Fallback: no disk cache (correct, recompiles in each process);
+  of ``core`` and the function's own :func:`code_identity`; an index that cannot be read in
+  this process (it names a module of a user's law that is not importable here) is a cache
+  miss, not an error. Fallback: no disk cache (correct, recompiles in each process);
 - no reference counting in the inner loop (``_nrt=False``, see ``sim``). Fallback: with
   reference counting (correct, slower).
 """
@@ -29,6 +33,7 @@ import functools
 import hashlib
 import os
 import sys
+import types
 import warnings
 from pathlib import Path
 
@@ -37,6 +42,8 @@ os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
 
 import numba  # noqa: E402
 from numba import njit  # noqa: E402
+from numba.core.dispatcher import Dispatcher  # noqa: E402
+import numpy as np  # noqa: E402
 from numba.core import event  # noqa: E402
 
 JIT_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
@@ -84,6 +91,65 @@ def _source_hash(*paths):
 
 
 _PACKAGE_HASH = _source_hash(*sorted(Path(__file__).parent.glob("*.py")))
+_FROZEN = (bool, int, float, complex, str, bytes)  # globals numba compiles in as constants
+
+
+def _names(code) -> set:
+    """Global names read by ``code`` and by the functions nested in it."""
+    names, stack = set(), [code]
+    while stack:
+        c = stack.pop()
+        names.update(c.co_names)
+        stack.extend(k for k in c.co_consts if hasattr(k, "co_names"))
+    return names
+
+
+def code_files(fn) -> tuple:
+    """Source files of the compiled (or plain) function ``fn`` and of the compiled functions
+    it calls by name (``helper(...)``, ``module.helper(...)``), recursively, sorted."""
+    return tuple(sorted(_reach(fn)[0]))
+
+
+def code_identity(fn) -> str:
+    """Hash of what numba compiles into ``fn``: the sources of :func:`code_files` and the
+    values of the global constants those functions read (numba freezes them at compile
+    time), so an edit of a helper or of a constant in another module gives another hash."""
+    files, consts = _reach(fn)
+    h = hashlib.sha256(_source_hash(*sorted(files)).encode())
+    for name, value in sorted(consts, key=lambda c: c[0]):
+        h.update(name.encode())
+        h.update(value.tobytes() if hasattr(value, "tobytes") else repr(value).encode())
+    return h.hexdigest()[:16]
+
+
+def _frozen(obj) -> bool:
+    if isinstance(obj, tuple):
+        return all(_frozen(o) for o in obj)
+    return isinstance(obj, _FROZEN + (np.ndarray, np.generic))
+
+
+def _reach(fn):
+    files, consts, seen, stack = set(), [], set(), [fn]
+    while stack:
+        f = stack.pop()
+        f = getattr(f, "py_func", f)
+        code = getattr(f, "__code__", None)
+        if code is None or id(f) in seen:
+            continue
+        seen.add(id(f))
+        files.add(code.co_filename)
+        names = _names(code)
+        scope = getattr(f, "__globals__", {})
+        for name in names:
+            obj = scope.get(name)
+            if isinstance(obj, types.ModuleType):
+                stack.extend(a for a in (getattr(obj, n, None) for n in names)
+                             if isinstance(a, Dispatcher))
+            elif isinstance(obj, Dispatcher):
+                stack.append(obj)
+            elif _frozen(obj):
+                consts.append((f"{f.__module__}.{name}", obj))
+    return files, consts
 
 
 def _fallback(what: str):
@@ -127,24 +193,34 @@ def _package_cache(source_hash):
 
         def __init__(self, py_func):
             super().__init__(py_func)
-            self._cache_file._source_stamp = (_PACKAGE_HASH, source_hash)
+            cache_file = self._cache_file
+            cache_file._source_stamp = (_PACKAGE_HASH, source_hash)
+            read_index = cache_file._load_index
+
+            def load_index():
+                try:
+                    return read_index()
+                except Exception:  # names a module this process cannot import: start afresh
+                    return {}
+
+            cache_file._load_index = load_index
 
     return PackageCache
 
 
 def stable_identity(dispatcher) -> bool:
     """Give a compiled function an identity that is the same in every process (qualified
-    name and a hash of its module's source), so kernels taking it as an argument are found in
-    the disk cache again. A no-op (False) when it has no source file, already has an identity
+    name and :func:`code_identity`), so kernels taking it as an argument are found in the disk
+    cache again, and not found once the law or a helper it calls changed. A no-op (False) when it has no source file, already has an identity
     (it was used as an argument in this process), or numba lacks the feature."""
     if numba.config.DISABLE_JIT or not hasattr(dispatcher, "py_func"):
         return False
     fn = dispatcher.py_func
-    try:
-        source_hash = _source_hash(fn.__code__.co_filename)
-    except OSError:  # no source file (exec, REPL)
-        return False
     if not _features()["uuid"] or getattr(dispatcher, _UUID_SLOT, 0) is not None:
+        return False
+    try:
+        source_hash = code_identity(fn)
+    except OSError:  # no source file (exec, REPL)
         return False
     dispatcher._set_uuid(f"{fn.__module__}.{fn.__qualname__}:{source_hash}")
     return True
@@ -164,7 +240,7 @@ def jit(fn=None, **options):
         options["cache"] = False
     dispatcher = njit(fn, **options)
     try:
-        source_hash = _source_hash(fn.__code__.co_filename)
+        source_hash = code_identity(fn)
     except OSError:  # no source file (exec, REPL): keep numba's per-process identity
         return dispatcher
     stable_identity(dispatcher)

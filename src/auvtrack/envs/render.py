@@ -38,7 +38,8 @@ def top_down(track, scenario, period: float) -> np.ndarray:
         ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
         ax.set_xlabel("x [L]")
-        ax.set_ylabel("y [L]")
+        ax.set_ylabel("y [L] (starboard down)")
+        ax.invert_yaxis()  # seen from above: +y is to starboard of +x
         t = (len(a) - 1) * period
         ax.set_title(f"{scenario.name}   t = {t:.2f} T   y-y_d = {a[-1, 1] - a[-1, 3]:+.3f} L"
                      f"   psi = {math.degrees(psi):+.1f} deg", fontsize=9)
