@@ -24,6 +24,8 @@ CASES = [
     ("seed-adaptive", "controller.gamma.0", 0.02),  # the file gives gamma = [0.01] for all 8
     ("seed-sliding", "controller.lambda.0", 3.0),
     ("seed-sliding-var10", "variations.0.relative_amplitude", 0.2),
+    ("physical-ct-current", "coefficients.N_delta_b", -0.01),  # vehicle = "seed-physical"
+    ("physical-ct-current", "u", 1.1),
 ]
 
 

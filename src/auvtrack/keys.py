@@ -150,6 +150,8 @@ def set_path(data: dict, path: str, value, where: str) -> None:
                 elif part not in node and parts[i + 1].isdigit():
                     raise _missing_entry(".".join(parts[:i + 1]), parts[i + 1], 0)
                 else:
+                    if i == 0 and part == "vehicle" and isinstance(node.get(part), str):
+                        node[part] = {"base": node[part]}  # a library vehicle, with changes
                     node = node.setdefault(part, {})
             else:
                 raise ConfigError(f"{prefix} is a value, not a table")
