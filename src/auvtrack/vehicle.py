@@ -67,14 +67,16 @@ class Coefficients:
         positive("u", self.u)
         check(self.u <= MAX_SPEED, f"u = {self.u:g} exceeds {MAX_SPEED:g} (normalized: 1 is the "
               "design speed)")
-        m11, m12, m21, m22 = core.mass_matrix(self.as_array())
+        c = self.as_array()  # once: a drawn vehicle is checked for every episode
+        m11, m12, m21, m22 = core.mass_matrix(c)
         check(m11 > 0 and m11 * m22 - m12 * m21 > 0,
               "the mass matrix of Eqs. (19)-(20) must be positive definite")
-        b = self.model_matrices()["b"]
+        b11, b12, b21, b22 = core.model_matrices(c)[4:]
         if self.single_rudder:
-            check(np.any(b[:, 0] != 0), "the stern rudder derivatives are both zero: the vehicle "
-                  "cannot steer")
+            check(b11 != 0 or b21 != 0, "the stern rudder derivatives are both zero: the "
+                  "vehicle cannot steer")
         else:
+            b = np.array([[b11, b12], [b21, b22]])
             check(abs(np.linalg.det(b)) > 1e-12 * np.abs(b).max() ** 2,
                   "the rudder matrix b is singular (the two rudders act alike)")
 

@@ -20,6 +20,7 @@ from typing import Sequence
 import numba
 import numpy as np
 from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.core.typing.typeof import Purpose
 
 from ..core import sim as core
 from ..simulate import (KernelInputs, PieceSizer, Result, Scenario, allocate_outputs,
@@ -104,6 +105,17 @@ def numba_threads(workers: int | None):
         numba.set_num_threads(old)
 
 
+def compiled(kernel, *args):
+    """``kernel``'s machine code for the types of ``args`` (compiled, or loaded from the disk
+    cache, as a call would), to be called directly with arguments of exactly those types.
+    A dispatcher types every argument of every call (~10 µs a call for the bundles of a
+    batch, named tuples of arrays; the env steps call three kernels a step); a group's
+    bundles keep their types (they are written in place), so it types them once."""
+    with warnings.catch_warnings():  # numba's note on kernel arguments, at compilation
+        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        return kernel.compile(tuple(numba.typeof(a, Purpose.argument) for a in args))
+
+
 def balanced(members: list[int]) -> list[int]:
     """``members`` in a fixed pseudo-random order (load balance, see SHUFFLE_SEED)."""
     order = np.random.default_rng(SHUFFLE_SEED).permutation(len(members))
@@ -123,7 +135,25 @@ class _Group:
         se = self.cfg.save_every
         self.out = allocate_outputs(n, self.cfg.n_steps // se + 1 if se else 0, n_cs)
         self.state = allocate_states(n, n_cs)
-        core.init_batch(self.inputs, self.state, np.arange(n))
+        self._entries: dict = {}  # kernel → its compiled entry for this group's arguments
+        self.init(np.arange(n))
+
+    def _call(self, kernel, *args) -> None:
+        """``kernel(*args)`` on the entry typed at the group's first call (every argument
+        keeps its type: the bundles are the group's own, the rest are built by the callers
+        below with fixed dtypes)."""
+        fn = self._entries.get(kernel)
+        if fn is None:
+            fn = self._entries[kernel] = compiled(kernel, *args)
+        fn(*args)
+
+    def init(self, rows: np.ndarray) -> None:
+        """Put ``rows`` (int64) at the start of their runs."""
+        self._call(core.init_batch, self.inputs, self.state, rows)
+
+    def snapshot(self, meas: np.ndarray, ref: np.ndarray, x: np.ndarray) -> None:
+        self._call(core.snapshot_batch, self.kernels[3], self.inputs, self.cfg, self.state,
+                   meas, ref, x)
 
     def fits(self, inputs: KernelInputs) -> bool:
         """Stacked ``inputs`` (leading run axis) fit this group's padded arrays (a reset can
@@ -145,10 +175,10 @@ class _Group:
         return np.flatnonzero(self.state.counters[:, core.C_DONE] == 0)
 
     def advance(self, n: int, rows: np.ndarray, external: np.ndarray, cmd: np.ndarray):
-        with warnings.catch_warnings():  # numba's note on kernel arguments, at compilation
-            warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
-            core.advance_batch(*self.kernels, self.inputs, self.cfg, self.state, self.out,
-                               rows, n, external, cmd)
+        """``n`` steps of ``rows`` (int64), holding ``cmd`` ((m, 2) float) where ``external``
+        ((m,) bool)."""
+        self._call(core.advance_batch, *self.kernels, self.inputs, self.cfg, self.state,
+                   self.out, rows, int(n), external, cmd)
 
 
 class BatchSimulation:
@@ -270,8 +300,7 @@ class BatchSimulation:
     def _restart(self, indices) -> None:
         where = np.array([self._where[i] for i in indices]).reshape(-1, 2)
         for g in set(where[:, 0].tolist()):
-            grp = self._groups[g]
-            core.init_batch(grp.inputs, grp.state, where[where[:, 0] == g, 1])
+            self._groups[g].init(where[where[:, 0] == g, 1])
 
     @property
     def done(self) -> np.ndarray:
@@ -302,7 +331,7 @@ class BatchSimulation:
         out = [np.empty((len(self), k)) for k in shapes]
         for g in self._groups:
             parts = [np.empty((len(g.members), k)) for k in shapes]
-            core.snapshot_batch(g.kernels[3], g.inputs, g.cfg, g.state, *parts)
+            g.snapshot(*parts)
             for o, p in zip(out, parts):
                 o[g.rows] = p
         return tuple(out)

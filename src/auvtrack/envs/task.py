@@ -188,10 +188,9 @@ class EpisodeInputs:
     When environments run out, the spec's draws of their next episodes are drawn, packed
     (``campaign.packing``: the Monte Carlo's slots, no scenario per run) and checked (the
     scenario's own checks, a finite rudder limit) in one call for all of them. A call costs
-    about a millisecond, and a run ~0.2 ms to check and a few µs to pack: each call packs
-    about ``CALL_RUNS`` runs (at most ``block`` episodes of an environment, at least one)."""
-
-    CALL_RUNS = 64
+    about a millisecond, and a run ~50 µs to check and a few µs to pack: an environment at
+    its episode e gets episodes e to 2e + 1 (at most ``block``), so calls become rare
+    while no more than about half of what is packed goes unused."""
 
     def __init__(self, task: Task, n: int, block: int = 32):
         self.task, self.block = task, block
@@ -221,16 +220,18 @@ class EpisodeInputs:
         return self.task.scenario(episode_run_id(seed, episode), values)
 
     def _refill(self, rows, seeds, episodes) -> None:
-        m = max(1, min(self.block, -(-self.CALL_RUNS // len(rows))))
-        ids = np.array([episode_run_id(s, e + j) for s, e in zip(seeds, episodes)
+        sizes = [min(self.block, e + 2) for e in episodes]
+        ids = np.array([episode_run_id(s, e + j) for s, e, m in zip(seeds, episodes, sizes)
                         for j in range(m)], dtype=np.int64)
         values = self.task.draw(ids)
         packed = self.task.inputs(ids, values)
-        for k, (i, s, e) in enumerate(zip(rows, seeds, episodes)):
+        first = 0
+        for i, s, e, m in zip(rows, seeds, episodes, sizes):
             self.start[i] = (s, e)
-            part = range(k * m, (k + 1) * m)
+            part = range(first, first + m)
             self.rows[i] = [KernelInputs(*(a[j] for a in packed)) for j in part]
-            self.values[i] = {key: v[k * m:(k + 1) * m] for key, v in values.items()}
+            self.values[i] = {key: v[first:first + m] for key, v in values.items()}
+            first += m
 
 
 def check_limited(sc: Scenario, label: str) -> None:
