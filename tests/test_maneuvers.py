@@ -88,7 +88,7 @@ def npsauv_horizontal(stations):
     """Sway/yaw of MSS npsauv.m (w = p = q = 0, surge held at u), dimensional, written from
     that file: M ν̇ = τ with M = MRB + MA, the hydrodynamic terms, the rudder, and the
     strip-theory cross-flow drag over ``stations`` (MSS: xL = -L/2 : L/10 : L/2)."""
-    L, rho, mass, Iz = 5.3, 1025.0, 53400 / 9.81, 13587.0
+    L, rho, mass, Iz = 5.3, 1000.0, 5454.54, 13587.0
     r2, r3, r4, r5 = (0.5 * rho * L ** k for k in (2, 3, 4, 5))
     Yvdot, Yrdot, Yv, Yr, Ydr = -5.5e-2, 1.2e-3, -1.0e-1, 3.0e-2, 2.7e-2
     Nvdot, Nrdot, Nv, Nr, Ndr = 1.2e-3, -3.4e-3, -7.4e-3, -1.6e-2, -1.3e-2
@@ -98,7 +98,7 @@ def npsauv_horizontal(stations):
     def rhs(t, s, u, delta):
         v, r = s[3], s[4]
         w = v + xs * r
-        cy, cn = np.sum(dx * 0.5 * 0.53 * w * np.abs(w)), np.sum(dx * 0.5 * 0.53 * w * np.abs(w) * xs)
+        cy, cn = np.sum(dx * 0.5 * 0.6 * w * np.abs(w)), np.sum(dx * 0.5 * 0.6 * w * np.abs(w) * xs)
         Y = r2 * Yv * u * v + r3 * Yr * u * r - mass * u * r + r2 * Ydr * u * u * delta - rho / 2 * cy
         N = r3 * Nv * u * v + r4 * Nr * u * r + r3 * Ndr * u * u * delta - rho / 2 * cn
         vdot, rdot = np.linalg.solve(M, [Y, N])
@@ -118,7 +118,7 @@ def mss_steady_turn(stations, u=1.5, delta_deg=10.0):
 def test_nps_auv_ii_steady_turn_matches_npsauv_m():
     """With the drag integral over the hull (a fine trapezoid), the transcription of MSS
     npsauv.m and auvtrack's nps-auv-ii agree; MSS's own 11-station sum (1.1 L of hull
-    strips, dx = L/10) adds drag and turns the vehicle more slowly, by 2.2 %."""
+    strips, dx = L/10) adds drag and turns the vehicle more slowly, by 2.5 %."""
     L, U = 5.3, 1.5
     T = L / U
     m = turning_circle(load_vehicle("nps-auv-ii")).metrics
@@ -129,7 +129,7 @@ def test_nps_auv_ii_steady_turn_matches_npsauv_m():
     assert m["steady_yaw_rate_rad_per_T"] == pytest.approx(r * T, rel=2e-5)
     assert m["steady_sway_velocity_U"] == pytest.approx(v / U, rel=2e-5)
     v_mss, r_mss = mss_steady_turn((np.linspace(-L / 2, L / 2, 11), np.full(11, L / 10)))
-    assert r_mss * T / m["steady_yaw_rate_rad_per_T"] == pytest.approx(0.978, abs=0.002)
+    assert r_mss * T / m["steady_yaw_rate_rad_per_T"] == pytest.approx(0.975, abs=0.002)
 
 
 def test_maneuver_command_line(tmp_path, capsys):

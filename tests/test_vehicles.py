@@ -36,8 +36,8 @@ def test_seed_physical_is_the_seed_per_radian():
 def test_nps_auv_ii_numbers_are_those_of_npsauv_m():
     v = load_vehicle("nps-auv-ii")
     c = v.coefficients
-    r3 = 0.5 * 1025 * 5.3 ** 3
-    assert c.m == pytest.approx(53400 / 9.81 / r3, rel=1e-12)
+    r3 = 0.5 * 1000 * 5.3 ** 3  # npsauv.m: rho = 1000, m = 5454.54 kg
+    assert c.m == pytest.approx(5454.54 / r3, rel=1e-12)
     assert c.I_z == pytest.approx(13587 / (r3 * 5.3 ** 2), rel=1e-12)
     assert (c.Y_v, c.N_r, c.Y_delta_s, c.N_delta_s) == (-0.1, -0.016, 0.027, -0.013)
     assert c.single_rudder and v.rudders == "stern" and v.drag.enabled
