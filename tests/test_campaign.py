@@ -679,6 +679,18 @@ def test_progress_final_line_leaves_resumed_work_out_of_the_rate():
     assert "10/10" in live.text.split("\r")[-1]
 
 
+def test_progress_off_a_terminal_logs_a_line_every_interval_of_long_work():
+    from auvtrack.campaign.progress import LOG_INTERVAL_S
+    quiet, now = _Stream(tty=False), _Clock()
+    with Progress(100, "mc", stream=quiet, timer=now) as p:
+        for _ in range(10):  # 10 pieces of 10 runs, each taking half an interval
+            now.t += LOG_INTERVAL_S / 2
+            p.advance(10)
+    lines = quiet.text.splitlines()
+    assert [ln.split("|")[0] for ln in lines] == ["mc:  20%", "mc:  40%", "mc:  60%", "mc:  80%",
+                                                  "mc: 100%"]  # 4 logged, then the final line
+
+
 def test_progress_as_context_ends_the_line_on_interrupt_and_error():
     s = _Stream(tty=False)
     with pytest.raises(KeyboardInterrupt):

@@ -305,3 +305,18 @@ def test_a_distribution_kind_that_is_no_string_is_one_line(tmp_path, capsys, tab
     code, _, err = run(["montecarlo", str(spec), "--out", str(tmp_path / "m")], capsys)
     assert code == 2 and len(err.splitlines()) == 1 and "dist must be one of" in err
     assert not (tmp_path / "m").exists()
+
+
+def test_run_progress_off_a_terminal_is_a_line_per_interval(monkeypatch, capsys):
+    from auvtrack import cli
+    from auvtrack.campaign.progress import LOG_INTERVAL_S
+    clock = [0.0]
+    monkeypatch.setattr(cli.time, "monotonic", lambda: clock[0])
+    with cli.run_progress(after_s=3.0) as progress:
+        for step in range(0, 101):  # one piece a second for 100 s
+            progress(step, 100)
+            clock[0] += 1.0
+    lines = capsys.readouterr().err.splitlines()
+    assert "\r" not in "".join(lines)
+    assert lines == [f"auvtrack: simulating, {p} % of the steps"
+                     for p in range(3, 101, int(LOG_INTERVAL_S))]

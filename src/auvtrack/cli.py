@@ -206,18 +206,23 @@ def run_progress(after_s: float = 3.0):
     """A progress callback ``(step, n_steps)`` for ``simulate``: shows the progress of a run
     still going after ``after_s`` on stderr (that the kernels compile is said by
     ``auvtrack.core``, in every command)."""
+    from .campaign.progress import LOG_INTERVAL_S
+    live = sys.stderr.isatty()  # redrawn in place; off a terminal a line per interval
     t0, shown = time.monotonic(), []
 
     def progress(step: int, n_steps: int) -> None:
-        if time.monotonic() - t0 >= after_s:
-            print(f"\rauvtrack: simulating, {100 * step / n_steps:.0f} % of the steps",
-                  end="", file=sys.stderr, flush=True)
-            shown.append(True)
+        now = time.monotonic()
+        if now - t0 < after_s or not live and shown and now - shown[-1] < LOG_INTERVAL_S:
+            return
+        text = f"auvtrack: simulating, {100 * step / n_steps:.0f} % of the steps"
+        print(f"\r{text}" if live else text, end="" if live else "\n", file=sys.stderr,
+              flush=True)
+        shown.append(now)
 
     try:
         yield progress
     finally:
-        if shown:
+        if shown and live:
             print(file=sys.stderr)
 
 

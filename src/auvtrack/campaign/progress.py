@@ -1,5 +1,6 @@
-"""Progress of campaigns and sweeps on stderr: a tqdm bar redrawn in place on a terminal,
-a single final line in tqdm's format otherwise (logs, CI).
+"""Progress of campaigns and sweeps on stderr: a tqdm bar redrawn in place on a terminal;
+otherwise (logs, CI) a line in tqdm's format every :data:`LOG_INTERVAL_S` of long work and
+a final line.
 
 Used as a context manager around the work::
 
@@ -17,6 +18,8 @@ from __future__ import annotations
 import sys
 import time
 
+LOG_INTERVAL_S = 30.0  # off a terminal: a progress line at most this often
+
 
 class Progress:
     """``advance(n)`` after each piece of work; ``close()`` (or leaving the ``with``
@@ -30,7 +33,7 @@ class Progress:
         self.stream = stream if stream is not None else sys.stderr
         self.live = self.stream.isatty() if live is None else live
         self.timer = timer
-        self.t0 = timer()
+        self.t0 = self.logged = timer()
         self.closed = False
         self.bar = None
         if self.live:
@@ -54,6 +57,10 @@ class Progress:
         self.done += n
         if self.bar is not None:
             self.bar.update(n)
+        elif self.done < self.total and self.timer() - self.logged >= LOG_INTERVAL_S:
+            self.logged = self.timer()
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
 
     def __enter__(self) -> Progress:
         return self
