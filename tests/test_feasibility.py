@@ -113,6 +113,21 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, ms
     assert rc == 2 and len(err) == 1 and msg in err[0] and not out.exists()
 
 
+def test_cli_out_replaces_its_own_results_and_refuses_a_folder_of_other_files(tmp_path, capsys):
+    out = tmp_path / "f"
+    assert cli.main(["feasibility", "--scenario", "seed-ct", "--out", str(out)]) == 0
+    assert cli.main(["feasibility", "--scenario", "seed-ct", "--limit", "20", "--json",
+                     "--out", str(out)]) == 0  # its own previous results: replaced whole
+    assert json.loads((out / "feasibility.json").read_text())["rudder_limit_deg"] == 20
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    rc = cli.main(["feasibility", "--scenario", "seed-ct", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "notes.txt" in err[0]
+    assert json.loads((out / "feasibility.json").read_text())["rudder_limit_deg"] == 20
+    assert (out / "notes.txt").read_text() == "mine"
+
+
 def test_shaped_scenario_is_feasible_in_the_cli_numbers():
     s = analyse(load_scenario("seed-ct", ["reference.shaping=both", "rudders.limit_deg=30"]))
     assert s.summary()["trajectory_within_limit"] and s.summary()["transient_within_limit"]

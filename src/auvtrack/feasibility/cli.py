@@ -25,7 +25,11 @@ def _fmt(x, spec=".4g"):
     return "none" if x is None else format(x, spec)
 
 
+RESULT_FILES = ("feasibility.json", "demand.csv", "demand.png", "map.csv", "map.png")
+
+
 def write_files(out: Path, f, summary: dict) -> None:
+    """The result set, replacing a previous one whole (never mixed with other files)."""
     from .. import io
     from .figures import demand_figure, map_figure
     from .maps import sine_map
@@ -42,8 +46,7 @@ def write_files(out: Path, f, summary: dict) -> None:
         "map.csv": io.csv_rows_text(grid).encode(),
         "map.png": map_figure(m, f.limit_deg),
     }
-    for name, data in files.items():
-        io.atomic_write_bytes(out / name, data)
+    io.replace_result_set(out, files)
 
 
 def run(args) -> int:
@@ -56,7 +59,7 @@ def run(args) -> int:
     if not (math.isfinite(args.window) and args.window > 0):
         raise UsageError(f"--window: must be a positive time in T, got {args.window!r}")
     scenario = load_scenario(args.scenario, args.set)
-    out = output_dir(args.out)
+    out = output_dir(args.out, owned=RESULT_FILES.__contains__)
     f = analyse(scenario, args.limit, args.window)
     summary = f.summary()
     if out is not None:
