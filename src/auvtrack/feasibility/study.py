@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import shaping
+from ..controllers import SPRWarning
 from ..references import SHAPING_MODES, Shaping
 from ..scenarios import builtin_names, load_scenario
 from ..simulate import Scenario, simulate
@@ -28,8 +29,9 @@ class BeyondOptions:
 
 
 def quiet_load(name: str, overrides=()) -> Scenario:
+    """A built-in scenario without the seed's known SPR warning (the report states it)."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore", SPRWarning)
         return load_scenario(name, list(overrides))
 
 
