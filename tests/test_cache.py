@@ -170,11 +170,12 @@ from auvtrack.core import controllers as kc
 
 @njit
 def my_command(t, meas, ref, cp, cs):
-    """Computed torque with its rudder commands scaled by a helper in another module."""
+    """Computed torque with its rudder commands scaled by a helper and a constant of
+    another module."""
     ey, eyd, ep, epd = kc.tracking_errors(meas, ref)
     mu, nu = kc.ct_servo(ref, ey, eyd, ep, epd, cp[kc.CT_LAM1], cp[kc.CT_LAM2])
     stern, bow = kc.invert_model(mu, nu, meas, cp)
-    return helpers.scaled(stern), helpers.scaled(bow)
+    return helpers.scaled(stern), helpers.SCALE * bow
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
   process, so such entries are never found again (each process recompiles, ~10 s). Here a
   dispatcher's identity is its qualified name and a hash of what numba compiles into it
   (:func:`code_identity`: its module's source, the sources of the compiled helpers it calls,
-  in any module, and the global constants it reads), the same in every process
+  in any module, and the global constants they read), the same in every process
   (:func:`stable_identity`; a user's law gets it when a scenario uses it).
   Fallback: per-process identities (correct, recompiles in each process);
 - package-wide invalidation: kernels inline helpers from the other modules of this package,
@@ -104,16 +104,12 @@ def _names(code) -> set:
     return names
 
 
-def code_files(fn) -> tuple:
-    """Source files of the compiled (or plain) function ``fn`` and of the compiled functions
-    it calls by name (``helper(...)``, ``module.helper(...)``), recursively, sorted."""
-    return tuple(sorted(_reach(fn)[0]))
-
-
 def code_identity(fn) -> str:
-    """Hash of what numba compiles into ``fn``: the sources of :func:`code_files` and the
-    values of the global constants those functions read (numba freezes them at compile
-    time), so an edit of a helper or of a constant in another module gives another hash."""
+    """Hash of what numba compiles into ``fn``: the sources of ``fn`` and of the compiled
+    functions it calls by name (``helper(...)``, ``module.helper(...)``), recursively, and
+    the values of the global constants they read (``GAIN``, ``module.GAIN``: numba freezes
+    them at compile time), so an edit of a helper or of a constant in another module gives
+    another hash."""
     files, consts = _reach(fn)
     h = hashlib.sha256(_source_hash(*sorted(files)).encode())
     for name, value in sorted(consts, key=lambda c: c[0]):
@@ -143,8 +139,12 @@ def _reach(fn):
         for name in names:
             obj = scope.get(name)
             if isinstance(obj, types.ModuleType):
-                stack.extend(a for a in (getattr(obj, n, None) for n in names)
-                             if isinstance(a, Dispatcher))
+                for n in names:
+                    a = getattr(obj, n, None)
+                    if isinstance(a, Dispatcher):
+                        stack.append(a)
+                    elif _frozen(a):
+                        consts.append((f"{obj.__name__}.{n}", a))
             elif isinstance(obj, Dispatcher):
                 stack.append(obj)
             elif _frozen(obj):
