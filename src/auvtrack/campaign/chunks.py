@@ -34,7 +34,7 @@ import xarray as xr
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from .. import provenance
-from ..core import sim as core
+from ..core import global_names, sim as core
 from ..core.reference import N_REF
 from ..simulate import (_REF_SCALE, _STATE_SCALE, REFERENCE_COLUMNS, RUDDER_COLUMNS,
                         STATE_COLUMNS, KernelInputs, PieceSizer, Scenario, Settings,
@@ -315,11 +315,7 @@ def _code_files(fn, own, seen: set, files: set) -> None:
     if not _is_law_file(path, own):
         return
     files.add(path)
-    names, stack = set(), [code]
-    while stack:  # the names used by the function and by the functions nested in it
-        c = stack.pop()
-        names.update(c.co_names)
-        stack.extend(k for k in c.co_consts if hasattr(k, "co_names"))
+    names = global_names(code)  # used by the function and by the functions nested in it
     scope = getattr(fn, "__globals__", {})
     for name in names:
         obj = scope.get(name)

@@ -94,7 +94,7 @@ _PACKAGE_HASH = _source_hash(*sorted(Path(__file__).parent.glob("*.py")))
 _FROZEN = (bool, int, float, complex, str, bytes)  # globals numba compiles in as constants
 
 
-def _names(code) -> set:
+def global_names(code) -> set:
     """Global names read by ``code`` and by the functions nested in it."""
     names, stack = set(), [code]
     while stack:
@@ -134,7 +134,7 @@ def _reach(fn):
             continue
         seen.add(id(f))
         files.add(code.co_filename)
-        names = _names(code)
+        names = global_names(code)
         scope = getattr(f, "__globals__", {})
         for name in names:
             obj = scope.get(name)
