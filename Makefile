@@ -7,12 +7,18 @@ PY      = $(VENV)/bin/python
 
 .PHONY: demo test test-all bench clean
 
+# the reproduction needs the package and CasADi (its NMPC part) only; the tests need every extra
+$(VENV)/.installed-demo: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -e '.[nmpc]'
+	touch $@
+
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -e '.[test,bench,nmpc,envs,video]'
-	touch $@
+	touch $@ $(VENV)/.installed-demo
 
-demo: $(VENV)/.installed
+demo: $(VENV)/.installed-demo
 	$(VENV)/bin/auvtrack reproduce --out reproduction
 
 test: $(VENV)/.installed
