@@ -371,6 +371,90 @@ def test_a_refused_draw_names_its_run_whichever_path_checks_it():
             campaign_run.validate_draws(spec)
 
 
+def test_metric_table_is_metrics_from_of_each_run():
+    from auvtrack.core import sim as core
+    from auvtrack.simulate import metric_table, metrics_from
+    rng = np.random.default_rng(3)
+    n = 400
+    acc = rng.normal(size=(n, core.N_METRICS)) * 10
+    acc[:, [core.M_SSE_Y, core.M_SSE_PSI, core.M_TSSE_Y, core.M_TSSE_PSI]] **= 2
+    acc[:, core.M_N] = rng.integers(0, 4, n) * rng.integers(1, 1000, n)  # some without samples
+    acc[:, core.M_TN] = np.where(rng.random(n) < 0.3, 0.0, acc[:, core.M_N] // 2)
+    acc[::7, core.M_MAX_CS] = -acc[::7, core.M_MIN_CS]  # ties of the largest command
+    acc[::11, core.M_MAX_CB] = np.nan
+    status = rng.integers(0, len(core.STATUS_NAMES), n)
+    t_end = rng.random(n) * 3
+    settings = Settings(t_final=3.0)
+    table = metric_table(acc, status, t_end, settings)
+    rows = [metrics_from(a, int(s), float(t), settings) for a, s, t in zip(acc, status, t_end)]
+    assert list(table) == [k for k in rows[0] if k not in ("verdict", "reason")]
+    for name, col in table.items():
+        want = np.array([np.nan if m[name] is None else float(m[name]) for m in rows])
+        np.testing.assert_array_equal(col, want, err_msg=name)  # bit for bit, NaN where None
+    from auvtrack.paths import Path as PathReference
+    path = PathReference(waypoints=((0.0, 0.0), (4.0, 0.0), (6.0, 2.0)), fillet_radius=0.5)
+    acc[:, core.M_MAX_PROGRESS] = rng.random(n)
+    table = metric_table(acc[:20], status[:20], t_end[:20], settings, path)
+    rows = [metrics_from(a, int(s), float(t), settings, reference=path)
+            for a, s, t in zip(acc[:20], status[:20], t_end[:20])]
+    assert np.isfinite(table["path_length_L"]).any()
+    for name, col in table.items():
+        want = np.array([np.nan if m[name] is None else float(m[name]) for m in rows])
+        np.testing.assert_array_equal(col, want, err_msg=name)
+
+
+@pytest.mark.parametrize("unit", ["deg", "rad"])
+def test_coefficients_refused_at_once_as_one_by_one(unit):
+    rng = np.random.default_rng(5)
+    base = Coefficients(rudder_unit=unit)
+    n = 300
+    cols = {name: getattr(base, name) * rng.normal(1.0, 1.5, n)
+            for name in ("m", "Y_vdot", "I_z", "N_rdot", "Y_delta_s", "N_delta_s", "u")}
+    cols["Y_delta_b"] = np.where(rng.random(n) < 0.3, 0.0, base.Y_delta_b)
+    cols["N_delta_b"] = np.where(rng.random(n) < 0.3, 0.0, base.N_delta_b)
+    cols["N_delta_s"][:5] = cols["Y_delta_s"][:5] * base.N_delta_b / base.Y_delta_b  # b singular
+    cols["u"][5:8] = (np.nan, np.inf, 2e3)
+    cols["m"][8] = -np.inf
+    refused = Coefficients.refused(base, cols)
+    for i in range(n):
+        try:
+            dataclasses.replace(base, **{k: float(v[i]) for k, v in cols.items()})
+            ok = True
+        except ValueError:
+            ok = False
+        assert refused[i] == (not ok), i
+    assert 0.2 < refused.mean() < 0.9
+
+
+def test_a_draw_refused_by_any_piece_is_found_as_by_building_its_scenario():
+    spec = from_data({"scenario": "seed-ct-dist10", "seed": 4, "uncertain": {
+        "u": {"dist": "normal", "mean": 1.0, "std": 0.5},
+        "initial.psi_deg": {"dist": "uniform", "low": 89.5, "high": 90.5},
+        "noise.y": {"dist": "normal", "mean": 0.04, "std": 0.02},
+        "disturbance.t_start": {"dist": "uniform", "low": 0.0, "high": 21.0}}}, "x", runs=300)
+    runs = np.arange(spec.runs)
+    values = spec.draw(runs)
+    seen = set()
+    for start in range(0, 300, 3):  # blocks whose first refused run differs
+        block = runs[start:start + 30]
+        sub = {k: v[block] for k, v in values.items()}
+        want = None
+        for j, r in enumerate(block):
+            try:
+                spec.scenarios(block[j:j + 1], {k: v[j:j + 1] for k, v in sub.items()})
+            except ConfigError as e:
+                want = (int(r), str(e))
+                break
+        if want is None:
+            packing.validate(spec, block, sub)
+            continue
+        with pytest.raises(ConfigError) as e:
+            packing.validate(spec, block, sub)
+        assert str(e.value).startswith(f"x: run {want[0]}: "), (str(e.value), want)
+        seen.add(want[1].split(": ")[2])  # the piece that refused it
+    assert len(seen) >= 3  # several kinds of piece refused something
+
+
 def test_resume_after_kill_gives_the_uninterrupted_results(tmp_path):
     spec_file = write(tmp_path, LONG_SPEC)
     out = tmp_path / "killed"
@@ -804,7 +888,8 @@ def test_a_chunk_edited_into_another_valid_file_is_recomputed(tmp_path):
     first = run_campaign(spec, out, progress=False).results
     path = out / "chunks" / "runs-0000008-0000016.nc"
     ds = read_netcdf(path)
-    ds["rms_error_y_L"][:] = 0.0  # still a valid chunk of this campaign, other numbers
+    ds["metrics"][:, list(ds["metric"].values).index("rms_error_y_L")] = 0.0  # still a
+    # valid chunk of this campaign, other numbers
     ds.to_netcdf(path)
     with pytest.warns(UserWarning, match="changed since it was written"):
         again = run_campaign(spec, out, progress=False)

@@ -243,6 +243,62 @@ def metrics_from(acc: np.ndarray, status: int, t_fail: float, settings: Settings
     }
 
 
+def metric_table(acc: np.ndarray, status: np.ndarray, t_end: np.ndarray, settings: Settings,
+                 reference: Reference | None = None) -> dict[str, np.ndarray]:
+    """:func:`metrics_from` of many finished runs at once, without a dict per run: each
+    numeric metric as one float array over the runs (NaN where ``metrics_from`` gives None),
+    the same numbers bit for bit. ``acc``: (n, N_METRICS); ``status``, ``t_end``: (n,)."""
+    acc = np.asarray(acc, dtype=float)
+    if hasattr(reference, "waypoint_arclengths"):  # a path: its geometry, run by run
+        rows = [metrics_from(a, int(s), float(t), settings, reference=reference)
+                for a, s, t in zip(acc, status, t_end)]
+        names = [k for k in metrics_from(np.zeros(core.N_METRICS), 0, 1.0, settings,
+                                         reference=reference) if k not in ("verdict", "reason")]
+        return {k: np.array([np.nan if m[k] is None else float(m[k]) for m in rows],
+                            dtype=float).reshape(-1) for k in names}
+    deg = 180.0 / math.pi
+    n, tn = acc[:, core.M_N], acc[:, core.M_TN]
+    has, has_tail = n != 0, tn != 0  # as metrics_from's truth test of the counts
+
+    def rms(k, count, where, scale=1.0):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(where, np.sqrt(acc[:, k] / count) * scale, np.nan)
+
+    def val(k, where, scale=1.0):
+        return np.where(where, acc[:, k] * scale, np.nan)
+
+    biggest = np.abs(acc[:, core.M_MIN_CS])  # Python's max: the first of equal values
+    for k in (core.M_MAX_CS, core.M_MIN_CB, core.M_MAX_CB):
+        e = np.abs(acc[:, k])
+        biggest = np.where(e > biggest, e, biggest)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        saturated = np.where(has, acc[:, core.M_NSAT] / n, np.nan)
+    out = {
+        "t_end_T": np.asarray(t_end, dtype=float).copy(),
+        "rms_error_y_L": rms(core.M_SSE_Y, n, has),
+        "rms_error_psi_deg": rms(core.M_SSE_PSI, n, has, deg),
+        "max_error_y_L": val(core.M_MAX_EY, has),
+        "max_error_psi_deg": val(core.M_MAX_EPSI, has, deg),
+        "tail_rms_error_y_L": rms(core.M_TSSE_Y, tn, has_tail),
+        "tail_rms_error_psi_deg": rms(core.M_TSSE_PSI, tn, has_tail, deg),
+        "tail_max_error_y_L": val(core.M_TMAX_EY, has_tail),
+        "tail_max_error_psi_deg": val(core.M_TMAX_EPSI, has_tail, deg),
+        "delta_s_cmd_min_deg": val(core.M_MIN_CS, has),
+        "delta_s_cmd_max_deg": val(core.M_MAX_CS, has),
+        "delta_b_cmd_min_deg": val(core.M_MIN_CB, has),
+        "delta_b_cmd_max_deg": val(core.M_MAX_CB, has),
+        "delta_s_min_deg": val(core.M_MIN_AS, has),
+        "delta_s_max_deg": val(core.M_MAX_AS, has),
+        "delta_b_min_deg": val(core.M_MIN_AB, has),
+        "delta_b_max_deg": val(core.M_MAX_AB, has),
+        "max_abs_rudder_cmd_deg": np.where(has, biggest, np.nan),
+        "saturated_fraction": saturated,
+        "samples": np.trunc(n),
+    }
+    out.update({k: np.full(n.shape, np.nan) for k in PATH_METRICS})
+    return out
+
+
 PATH_METRICS = ("rms_cross_track_error_L", "max_cross_track_error_L",
                 "tail_rms_cross_track_error_L", "tail_max_cross_track_error_L",
                 "along_track_progress_L", "path_length_L", "path_completed_fraction",

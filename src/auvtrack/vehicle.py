@@ -80,6 +80,38 @@ class Coefficients:
             check(abs(np.linalg.det(b)) > 1e-12 * np.abs(b).max() ** 2,
                   "the rudder matrix b is singular (the two rudders act alike)")
 
+    @classmethod
+    def refused(cls, base: Coefficients, columns: dict[str, np.ndarray]) -> np.ndarray:
+        """(n,) bool: which of n coefficient sets (``base`` with each named field replaced by
+        its column of n values) ``__post_init__`` refuses, all at once; the same checks, on
+        the same arithmetic (the kernel's own model functions, run on columns)."""
+        n = len(next(iter(columns.values()))) if columns else 1
+        table = np.empty((len(COEFFICIENT_NAMES), n))
+        for i, name in enumerate(COEFFICIENT_NAMES):
+            table[i] = np.asarray(columns[name], dtype=float) if name in columns \
+                else float(getattr(base, name))
+        bad = ~np.isfinite(table).all(axis=0)
+        u = table[COEFFICIENT_NAMES.index("u")]
+        bad |= ~((u > 0) & (u <= MAX_SPEED))  # positive("u") and the MAX_SPEED bound
+        c = table.copy()
+        if base.rudder_unit == "rad":
+            c[_RUDDER_INDEX] *= math.pi / 180.0
+        with np.errstate(all="ignore"):
+            m11, m12, m21, m22 = getattr(core.mass_matrix, "py_func", core.mass_matrix)(c)
+            bad |= ~((m11 > 0) & (m11 * m22 - m12 * m21 > 0))
+            b11, b12, b21, b22 = getattr(core.model_matrices, "py_func",
+                                         core.model_matrices)(c)[4:]
+            single = (table[COEFFICIENT_NAMES.index("Y_delta_b")] == 0.0) \
+                & (table[COEFFICIENT_NAMES.index("N_delta_b")] == 0.0)
+            b = np.moveaxis(np.array([[b11, b12], [b21, b22]]), -1, 0)
+            finite = np.isfinite(b).all(axis=(1, 2))
+            det = np.zeros(n)
+            det[finite] = np.linalg.det(b[finite]) if finite.any() else det[finite]
+            two = np.abs(det) > 1e-12 * np.abs(b).max(axis=(1, 2)) ** 2
+            two &= finite
+            bad |= np.where(single, ~((b11 != 0) | (b21 != 0)), ~two)
+        return bad
+
     @property
     def single_rudder(self) -> bool:
         """No bow rudder (Y_δb = N_δb = 0): one rudder, the stern one, steers."""

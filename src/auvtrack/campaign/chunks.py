@@ -1,6 +1,15 @@
-"""One chunk of a campaign: its runs simulated and laid out as a CF-conventional Dataset.
+"""One chunk of a campaign: its runs simulated, stored compactly, and the combined chunks
+laid out as a CF-conventional Dataset.
 
-Layout (dimensions run, input, time)::
+A chunk file holds a few arrays (dimensions run, metric, input, time, signal)::
+
+    status (run) int8               core.STATUS_* of each run
+    metrics (run, metric)           every metric of ``metrics_from`` (NaN: no value)
+    inputs (run, input)             the values drawn (a choice: the index of its value)
+    series (run, time, signal)      saved signals (NaN after a run ended), if saved
+
+and :func:`results_dataset` lays the chunks of a campaign out for users (dimensions run,
+input, time)::
 
     run, input, time              coordinates (time only if series are saved)
     verdict (run) str, status (run) int8 flags, failed (run) bool (stored 0 passed, 1 failed)
@@ -38,12 +47,12 @@ from ..core import global_names, sim as core
 from ..core.reference import N_REF
 from ..simulate import (_REF_SCALE, _STATE_SCALE, REFERENCE_COLUMNS, RUDDER_COLUMNS,
                         STATE_COLUMNS, KernelInputs, PieceSizer, Scenario, Settings,
-                        allocate_outputs, allocate_states, metrics_from)
+                        allocate_outputs, allocate_states, metric_table)
 from . import packing
 from .batch import balanced, group_key, numba_threads
 from .spec import METRIC_NAMES, CampaignSpec, from_transport
 
-FORMAT = "auvtrack-campaign-2"
+FORMAT = "auvtrack-campaign-3"
 CONVENTIONS = "CF-1.10"
 SIGNALS = ("x_L", "y_L", "psi_deg", "v_U", "r_deg_per_T", "y_d_L", "psi_d_deg", "error_y_L",
            "error_psi_deg", "delta_s_cmd_deg", "delta_b_cmd_deg", "delta_s_deg", "delta_b_deg")
@@ -79,9 +88,12 @@ class Outcome:
     settings: Settings
     reference: object = None  # the runs' reference (a path's metrics need its geometry)
 
-    def metrics(self) -> tuple[dict, ...]:
-        return tuple(metrics_from(a, int(s), float(t), self.settings, reference=self.reference)
-                     for a, s, t in zip(self.accumulators, self.status, self.t_end_T))
+    def metrics(self) -> np.ndarray:
+        """(n, metric) every metric of :data:`METRIC_NAMES` (NaN: no value)."""
+        table = metric_table(self.accumulators, self.status, self.t_end_T, self.settings,
+                             self.reference)
+        return np.column_stack([table[name] for name in METRIC_NAMES]) if self.status.size \
+            else np.zeros((0, len(METRIC_NAMES)))
 
 
 def run_stacked(first: Scenario, k: KernelInputs, save_every: int,
@@ -117,9 +129,9 @@ def run_stacked(first: Scenario, k: KernelInputs, save_every: int,
                    st.metrics[back], saved, first.settings, first.reference)
 
 
-def _series(saved, save_every: int, dt: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(time, {signal: (run, time)}) in user units, NaN after a run's last sample; the
-    arithmetic of ``Result.table``."""
+def _series(saved, save_every: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(time, (run, time, signal) of :data:`SIGNALS`) in user units, NaN after a run's last
+    sample; the arithmetic of ``Result.table``."""
     out_x, out_extra, n_saved = saved
     states = out_x * _STATE_SCALE
     refs = out_extra[..., :N_REF] * _REF_SCALE
@@ -129,12 +141,8 @@ def _series(saved, save_every: int, dt: float) -> tuple[np.ndarray, dict[str, np
     cols["error_psi_deg"] = states[..., 2] - refs[..., 3]
     cols.update(zip(RUDDER_COLUMNS, np.moveaxis(out_extra[..., N_REF:], -1, 0)))
     n_time = out_x.shape[1]
-    missing = np.arange(n_time)[None, :] >= n_saved[:, None]
-    values = {}
-    for name in SIGNALS:
-        v = np.array(cols[name])
-        v[missing] = np.nan
-        values[name] = v
+    values = np.stack([cols[name] for name in SIGNALS], axis=-1)
+    values[np.arange(n_time)[None, :] >= n_saved[:, None]] = np.nan
     return (np.arange(n_time) * save_every) * dt, values
 
 
@@ -213,38 +221,8 @@ def input_variable(key: str) -> str:
     return f"input_{key}"
 
 
-def chunk_dataset(spec: CampaignSpec, start: int, stop: int, inputs: dict,
-                  outcome: Outcome) -> xr.Dataset:
-    """The Dataset of runs [start, stop) from their inputs and kernel outcome."""
-    runs = np.arange(start, stop, dtype=np.int64)
-    metrics = outcome.metrics()
-    verdicts = np.array([m["verdict"] for m in metrics], dtype=object)
-    columns = metric_columns(metrics)
-    flags = " ".join(s.replace("-", "_") for s in core.STATUS_NAMES)
-    data = {
-        "verdict": ("run", verdicts.astype(str),
-                    {"long_name": f"verdict of the run ({', '.join(core.STATUS_NAMES)})"}),
-        "status": ("run", outcome.status.astype(np.int8),
-                   {"long_name": "outcome of the run", "flag_values":
-                    np.arange(len(core.STATUS_NAMES), dtype=np.int8), "flag_meanings": flags}),
-        "failed": ("run", spec.is_failure(verdicts, columns),
-                   {"long_name": "failure: a verdict other than stable, or a metric above its "
-                    "[failure] bound", "flag_values": np.array([0, 1], np.int8),
-                    "flag_meanings": "passed failed"}),
-        **{name: ("run", col, cf_attrs(name)) for name, col in columns.items()},
-        **{input_variable(u.key): ("run", np.asarray(inputs[u.key], float), input_attrs(u))
-           for u in spec.uncertain},
-    }
-    coords = {"run": ("run", runs, {"long_name": "run index of the campaign", "units": "1"}),
-              "input": ("input", np.array(spec.input_names, dtype=str),
-                        {"long_name": "uncertain input (key of the spec's [uncertain] table)"})}
-    if spec.save_every:
-        time, values = _series(outcome.saved, spec.save_every, spec.base.settings.dt)
-        coords["time"] = ("time", time, {"units": "1", "axis": "T", "long_name":
-                                         f"time t, in {_T}"})
-        for name in SIGNALS:
-            data[name] = (("run", "time"), values[name], cf_attrs(name))
-    attrs = {
+def _attrs(spec: CampaignSpec, start: int, stop: int) -> dict:
+    return {
         "Conventions": CONVENTIONS,
         "title": f"auvtrack Monte Carlo campaign {spec.name}",
         "comment": "Normalized units of the seed: lengths in L, speeds in U, time in T = L/U "
@@ -260,6 +238,84 @@ def chunk_dataset(spec: CampaignSpec, start: int, stop: int, inputs: dict,
                                for u in spec.uncertain if u.categorical}),
         **provenance.provenance(spec.sha256),
     }
+
+
+def chunk_dataset(spec: CampaignSpec, start: int, stop: int, inputs: dict,
+                  outcome: Outcome) -> xr.Dataset:
+    """The compact Dataset (a chunk file's content) of runs [start, stop) from their inputs
+    and kernel outcome: a few arrays, whatever the number of metrics and signals."""
+    runs = np.arange(start, stop, dtype=np.int64)
+    drawn = np.column_stack([np.asarray(inputs[u.key], float) for u in spec.uncertain]) \
+        if spec.uncertain else np.zeros((runs.size, 0))
+    data = {"status": ("run", outcome.status.astype(np.int8)),
+            "metrics": (("run", "metric"), outcome.metrics()),
+            "inputs": (("run", "input"), drawn)}
+    coords = {"run": ("run", runs), "metric": ("metric", np.array(METRIC_NAMES, dtype=str)),
+              "input": ("input", np.array(spec.input_names, dtype=str))}
+    if spec.save_every:
+        time, values = _series(outcome.saved, spec.save_every, spec.base.settings.dt)
+        coords["time"] = ("time", time)
+        coords["signal"] = ("signal", np.array(SIGNALS, dtype=str))
+        data["series"] = (("run", "time", "signal"), values)
+    return xr.Dataset(data, coords=coords, attrs=_attrs(spec, start, stop))
+
+
+def _common_attrs(parts: list[xr.Dataset]) -> dict:
+    """Every attribute of the parts but those whose values differ between them."""
+    out, dropped = {}, set()
+    for p in parts:
+        for k, v in p.attrs.items():
+            if k in dropped:
+                continue
+            if k in out and not np.array_equal(np.asarray(out[k]), np.asarray(v)):
+                del out[k]
+                dropped.add(k)
+            elif k not in out:
+                out[k] = v
+    return out
+
+
+def results_dataset(spec: CampaignSpec, parts: list[xr.Dataset]) -> xr.Dataset:
+    """The CF layout (see the module docstring) of the compact chunks ``parts`` of a
+    campaign, in run order: one variable per metric, per drawn input and per signal."""
+    def stacked(name):
+        return np.concatenate([p[name].values for p in parts])
+
+    runs = stacked("run")
+    status = stacked("status")
+    matrix = stacked("metrics")
+    drawn = stacked("inputs")
+    metric_names = [str(n) for n in parts[0]["metric"].values]
+    columns = {name: matrix[:, metric_names.index(name)] for name in METRIC_NAMES}
+    verdicts = np.array(core.STATUS_NAMES, dtype=str)[status.astype(np.int64)]
+    flags = " ".join(s.replace("-", "_") for s in core.STATUS_NAMES)
+    data = {
+        "verdict": ("run", verdicts,
+                    {"long_name": f"verdict of the run ({', '.join(core.STATUS_NAMES)})"}),
+        "status": ("run", status.astype(np.int8),
+                   {"long_name": "outcome of the run", "flag_values":
+                    np.arange(len(core.STATUS_NAMES), dtype=np.int8), "flag_meanings": flags}),
+        "failed": ("run", spec.is_failure(verdicts, columns),
+                   {"long_name": "failure: a verdict other than stable, or a metric above its "
+                    "[failure] bound", "flag_values": np.array([0, 1], np.int8),
+                    "flag_meanings": "passed failed"}),
+        **{name: ("run", col, cf_attrs(name)) for name, col in columns.items()},
+        **{input_variable(u.key): ("run", drawn[:, j], input_attrs(u))
+           for j, u in enumerate(spec.uncertain)},
+    }
+    coords = {"run": ("run", runs, {"long_name": "run index of the campaign", "units": "1"}),
+              "input": ("input", np.array(spec.input_names, dtype=str),
+                        {"long_name": "uncertain input (key of the spec's [uncertain] table)"})}
+    if "series" in parts[0]:
+        series = stacked("series")
+        coords["time"] = ("time", parts[0]["time"].values, {"units": "1", "axis": "T",
+                                                            "long_name": f"time t, in {_T}"})
+        for j, name in enumerate(SIGNALS):
+            data[name] = (("run", "time"), series[..., j], cf_attrs(name))
+    attrs = _common_attrs(parts)
+    attrs.pop("run_start", None)
+    attrs.pop("run_stop", None)
+    attrs["runs"] = spec.runs
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

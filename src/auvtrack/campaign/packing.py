@@ -297,21 +297,63 @@ def _piece(base: Scenario, head: str):
     return node, chain, {k: v[0] for k, v in keys._fields(type(node)).items()}
 
 
+def _copy(obj, changes: dict, check: bool = True):
+    """``dataclasses.replace(obj, **changes)`` for a check: a copy of the frozen dataclass
+    ``obj`` with its fields changed and its ``__post_init__`` run (unless ``check`` is
+    False), without the generated ``__init__`` (a class with slots takes ``replace``)."""
+    cls = type(obj)
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls)
+                                     if f.init and not isinstance(f.type, dataclasses.InitVar))
+    if not hasattr(obj, "__dict__"):
+        return dataclasses.replace(obj, **changes) if check else obj
+    new = object.__new__(cls)
+    own = obj.__dict__
+    new.__dict__.update(own if len(own) == len(names) else  # else: cached values too
+                        {k: own[k] for k in names if k in own})
+    new.__dict__.update(changes)
+    post = getattr(cls, "__post_init__", None)
+    if check and post is not None:
+        post(new)
+    return new
+
+
+_FIELDS: dict = {}
+
+
 def _rebuild(chain, node) -> None:
     for parent, at in reversed(chain):
         node = parent[:at] + (node,) + parent[at + 1:] if isinstance(parent, tuple) \
-            else dataclasses.replace(parent, **{at: node})
+            else _copy(parent, {at: node})
 
 
 def _first_bad(checks, members: np.ndarray, values: dict) -> int | None:
-    cols = [(node, chain, [(attr, np.asarray(values[key], float).tolist())
+    """The first of ``members`` whose values a piece refuses: a piece with a ``refused``
+    class method (``Coefficients``) checks all runs at once, the others (and the pieces
+    above them) are checked run by run."""
+    members = np.asarray(members, np.int64)
+    if not members.size:
+        return None
+    cols = [(node, chain, [(attr, np.asarray(values[key], float)[members])
                            for attr, key in fields]) for node, chain, fields in checks]
+    stop = members.size  # the first run refused by a piece checked all at once
+    at_once = []
+    for node, _, fields in cols:
+        refused = getattr(type(node), "refused", None)
+        at_once.append(refused is not None)
+        if refused is not None:
+            bad = np.flatnonzero(refused(node, dict(fields)))
+            if bad.size:
+                stop = min(stop, int(bad[0]))
+    lists = [(node, chain, [(a, v[:stop].tolist()) for a, v in fields], whole)
+             for (node, chain, fields), whole in zip(cols, at_once)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SPRWarning)
-        for i in members.tolist():
-            for node, chain, fields in cols:
+        for i in range(stop):
+            for node, chain, fields, whole in lists:
                 try:
-                    _rebuild(chain, dataclasses.replace(node, **{a: v[i] for a, v in fields}))
+                    _rebuild(chain, _copy(node, {a: v[i] for a, v in fields}, not whole))
                 except (ValueError, TypeError):
-                    return i
-    return None
+                    return int(members[i])
+    return int(members[stop]) if stop < members.size else None

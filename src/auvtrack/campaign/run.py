@@ -27,7 +27,7 @@ from . import store
 from .batch import thread_count
 from . import packing
 from .chunks import (SIGNALS, code_fingerprint, compute_chunk, input_matrix, input_variable,
-                     law_fingerprint)
+                     law_fingerprint, results_dataset)
 from .progress import Progress
 from .spec import METRIC_NAMES, CampaignSpec
 
@@ -250,13 +250,8 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
 
 def combine(spec: CampaignSpec, out: Path) -> xr.Dataset:
     """All chunks as one Dataset (written by :func:`write_outputs`)."""
-    parts = [store.read_netcdf(store.chunk_path(out, a, b)) for a, b in spec.chunks()]
-    ds = xr.concat(parts, dim="run", combine_attrs="drop_conflicts", data_vars="all") \
-        if len(parts) > 1 else parts[0]
-    ds.attrs.pop("run_start", None)
-    ds.attrs.pop("run_stop", None)
-    ds.attrs["runs"] = spec.runs
-    return ds
+    return results_dataset(spec, [store.read_netcdf(store.chunk_path(out, a, b))
+                                  for a, b in spec.chunks()])
 
 
 def choices_of(ds: xr.Dataset) -> dict[str, list[str]]:
