@@ -303,6 +303,12 @@ def test_campaign_is_identical_whatever_the_chunks_and_threads(tmp_path):
     c = run_campaign(spec.with_options(runs=32), tmp_path / "a", progress=False)
     assert (c.reused_chunks, c.computed_chunks) == (3, 1)
     xr.testing.assert_identical(c.results.isel(run=slice(0, 24)).drop_attrs(), ds.drop_attrs())
+    # chunks read back and chunks kept in memory combine alike
+    xr.testing.assert_identical(c.results, results(tmp_path / "a"))
+    xr.testing.assert_identical(campaign_run.combine(spec.with_options(runs=32), tmp_path / "a"),
+                                campaign_run.combine(spec.with_options(runs=32), tmp_path / "a", {
+                                    (24, 32): chunks.compute_chunk(spec.with_options(
+                                        runs=32).transport(), 24, 32)}))
 
 
 def test_every_run_is_bit_identical_to_simulating_its_replayed_scenario(tmp_path):
@@ -424,6 +430,28 @@ def test_coefficients_refused_at_once_as_one_by_one(unit):
             ok = False
         assert refused[i] == (not ok), i
     assert 0.2 < refused.mean() < 0.9
+
+
+def test_initial_states_at_once_equal_initial_state_run_by_run():
+    rng = np.random.default_rng(2)
+    y0, ydot0, psi0, r0 = rng.normal(size=(4, 50))
+
+    @dataclasses.dataclass(frozen=True)
+    class Shifted(AdaptiveComputedTorque):  # its own initial_state: taken run by run
+        def initial_state(self, y0, ydot0, psi0, r0):
+            return AdaptiveComputedTorque.initial_state(self, y0 + 1.0, ydot0, psi0, r0)
+
+    laws = [AdaptiveComputedTorque(lam=(10.0, 15.0), phi=(5.0, 5.0)),
+            AdaptiveComputedTorque(lam=(10.0, 15.0), phi=(5.0, 5.0), acceleration="filtered",
+                                   design=Coefficients().scaled({"Y_v": 1.2})),
+            Shifted(lam=(10.0, 15.0), phi=(5.0, 5.0)), ComputedTorque()]
+    for law in laws:
+        many = law.initial_states(y0, ydot0, psi0, r0)
+        one = np.array([law.initial_state(*a) for a in zip(y0, ydot0, psi0, r0)]).reshape(
+            50, len(law.state_names))
+        np.testing.assert_array_equal(many, one)
+    with pytest.raises(ValueError, match="non-finite"):
+        laws[0].initial_states(y0, ydot0 * np.inf, psi0, r0)
 
 
 def test_a_draw_refused_by_any_piece_is_found_as_by_building_its_scenario():

@@ -149,6 +149,14 @@ class Controller:
         """Controller state at t = 0 given the first measurement (L, U, rad, rad/T)."""
         return np.zeros(0)
 
+    def initial_states(self, y0: np.ndarray, ydot0: np.ndarray, psi0: np.ndarray,
+                       r0: np.ndarray) -> np.ndarray:
+        """:meth:`initial_state` of n runs (arrays of n first measurements) as an (n, k)
+        array; a law may compute it at once, the same numbers (here: run by run)."""
+        rows = [self.initial_state(*a) for a in zip(*(np.asarray(v, dtype=float).tolist()
+                                                      for v in (y0, ydot0, psi0, r0)))]
+        return np.array(rows, dtype=np.float64).reshape(len(rows), len(self.state_names))
+
 
 # --- the registry ---------------------------------------------------------------------
 
@@ -395,6 +403,20 @@ class AdaptiveComputedTorque(Controller):
         lag = 2.0 * self.filter_damping / self.filter_bandwidth
         return np.concatenate([self.initial_estimates(),
                                [y0 - lag * ydot0, ydot0, psi0 - lag * r0, r0]])
+
+    def initial_states(self, y0, ydot0, psi0, r0) -> np.ndarray:
+        """:meth:`initial_state` of n runs at once: the estimates computed once."""
+        if type(self).initial_state is not AdaptiveComputedTorque.initial_state:
+            return super().initial_states(y0, ydot0, psi0, r0)  # a subclass's own
+        y0, ydot0, psi0, r0 = (np.asarray(v, dtype=float) for v in (y0, ydot0, psi0, r0))
+        lag = 2.0 * self.filter_damping / self.filter_bandwidth
+        out = np.empty((y0.size, len(self.state_names)))
+        out[:, :8] = self.initial_estimates()
+        out[:, 8], out[:, 9] = y0 - lag * ydot0, ydot0
+        out[:, 10], out[:, 11] = psi0 - lag * r0, r0
+        check(bool(np.all(np.isfinite(out))),
+              f"{type(self).__name__}.initial_state holds a non-finite value")
+        return out
 
     def lyapunov(self, error_y, error_ydot, error_psi, error_psidot, p_hat,
                  p_true) -> np.ndarray:

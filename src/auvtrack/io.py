@@ -211,10 +211,15 @@ def csv_text(columns: dict[str, np.ndarray]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     names = list(columns)
     w.writerow(names)
-    cols = [np.asarray(columns[n]) for n in names]
-    for row in zip(*cols):
-        w.writerow([_cell(v, ".12g") for v in row])
+    w.writerows(zip(*(_cells(np.asarray(columns[n]), ".12g") for n in names)))
     return buf.getvalue()
+
+
+def _cells(col: np.ndarray, spec: str) -> list:
+    """The cells of one column (:func:`_cell` of each value; a float column at once)."""
+    if col.dtype.kind == "f":
+        return [format(v, spec) if math.isfinite(v) else "" for v in col.tolist()]
+    return [_cell(v, spec) for v in col]
 
 
 def csv_rows_text(rows: list[dict]) -> str:

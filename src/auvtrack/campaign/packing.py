@@ -175,14 +175,14 @@ def _fill(p: Plan, runs: np.ndarray, values: dict) -> dict[str, np.ndarray]:
             v = v * s.scale
         for idx in s.index:
             out[s.field][(slice(None), *idx)] = v
-    if p.initial_state:
-        x0, coeff, cs0 = out["x0"], out["coeff"], out["cs0"]
-        iu = COEFF_NAMES.index("u")
-        init = p.base.controller.initial_state
-        for i in range(n):  # as Scenario.kernel_inputs, on the run's own numbers
-            x = x0[i]
-            ydot0 = float(coeff[i, iu]) * math.sin(x[2]) + x[3] * math.cos(x[2])
-            cs0[i] = init(x[1], ydot0, x[2], x[4])
+    if p.initial_state:  # as Scenario.kernel_inputs, on the runs' own numbers
+        x0, cs0 = out["x0"], out["cs0"]
+        psi = x0[:, 2].tolist()
+        sin = np.array([math.sin(a) for a in psi])  # libm's, as the scalar packing
+        cos = np.array([math.cos(a) for a in psi])
+        ydot0 = out["coeff"][:, COEFF_NAMES.index("u")] * sin + x0[:, 3] * cos \
+            + p.base.current.velocity_U()[1]
+        cs0[:, :] = p.base.controller.initial_states(x0[:, 1], ydot0, x0[:, 2], x0[:, 4])
     return out
 
 

@@ -227,6 +227,7 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
              "law_fingerprint": law_fingerprint(spec)[0], "label": spec.label,
              "runs": spec.runs, "chunk_runs": spec.chunk_runs, "spec": spec.data,
              "provenance": provenance(spec.sha256)}))
+    computed = {}  # the chunks written here, kept for combining (not read back)
     with Progress(spec.runs, f"{spec.name}", done=sum(b - a for a, b in done),
                   stream=stream, live=progress) as bar:
 
@@ -238,19 +239,23 @@ def _run_locked(spec, out, code, workers, client, task_threads, progress, stream
                 raise ConfigError("a worker runs another version of the law's source "
                                   f"({', '.join(law_fingerprint(spec)[1])})")
             store.write_chunk(store.chunk_path(out, start, stop), ds)
+            computed[start, stop] = ds
             bar.advance(stop - start)
 
         if client is None:
             _in_process(spec, todo, workers, on_chunk)
         else:
             _on_dask(spec, todo, client, task_threads, on_chunk)
-    aggregate, results = write_outputs(spec, out, combine(spec, out), units)
+    aggregate, results = write_outputs(spec, out, combine(spec, out, computed), units)
     return CampaignResult(out, results, aggregate, len(todo), len(done))
 
 
-def combine(spec: CampaignSpec, out: Path) -> xr.Dataset:
-    """All chunks as one Dataset (written by :func:`write_outputs`)."""
-    return results_dataset(spec, [store.read_netcdf(store.chunk_path(out, a, b))
+def combine(spec: CampaignSpec, out: Path, computed: dict | None = None) -> xr.Dataset:
+    """All chunks as one Dataset (written by :func:`write_outputs`); ``computed``: chunks
+    already in memory by (start, stop), the others are read."""
+    computed = computed or {}
+    return results_dataset(spec, [computed[a, b] if (a, b) in computed else
+                                  store.read_netcdf(store.chunk_path(out, a, b))
                                   for a, b in spec.chunks()])
 
 
