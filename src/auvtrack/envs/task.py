@@ -11,16 +11,21 @@ Units are the seed's normalized ones (L, U, T = L/U), angles in rad inside, rudd
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import zlib
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
 import numpy as np
 
-from ..campaign import packing
+from scipy.special import ndtr, ndtri
+
+from ..campaign import distributions, packing
 from ..campaign.batch import stack_inputs
 from ..campaign.spec import CampaignSpec, load_spec
+from ..core import rng
 from ..core import sim as core
 from ..config import ConfigError, check
 from ..scenarios import load_scenario
@@ -142,11 +147,33 @@ class Task:
         return s.max_error_y, math.radians(s.max_error_psi_deg)
 
     def draw(self, run_ids) -> dict[str, np.ndarray]:
-        """The spec's draws for runs ``run_ids`` (none without a spec). Every draw is
+        """The spec's draws for runs ``run_ids`` (none without a spec): ``spec.draw``'s
+        numbers to the last bit, every input at once (:class:`Draws`). Every draw is
         elementwise in the run index: runs drawn together equal runs drawn one by one."""
         if self.spec is None:
             return {}
-        return self.spec.draw(np.asarray(run_ids, dtype=np.int64))
+        return self._draws(np.asarray(run_ids, dtype=np.int64))
+
+    @functools.cached_property
+    def _draws(self) -> Draws:
+        return Draws(self.spec)
+
+    @functools.cached_property
+    def _plan(self) -> packing.Plan | None:
+        """The packing plan every run of the spec follows, if there is one: no categorical
+        input (one plan), every input in a slot, and a first run packed by the slots
+        exactly as by its scenario (``packing.stacked_inputs``'s own probe, made once)."""
+        if any(u.categorical for u in self.spec.uncertain):
+            return None
+        p = packing.plan(self.spec, ())
+        if p.slots is None:
+            return None
+        first = np.zeros(1, np.int64)
+        return p if packing.stacked_inputs(self.spec, first, self.draw(first))[1] == 0 else None
+
+    @functools.cached_property
+    def _base_inputs(self) -> KernelInputs:
+        return stack_inputs([self.base.kernel_inputs(0)])
 
     def scenario(self, run_id: int, values: dict[str, Any]) -> Scenario:
         """The episode's scenario: the base with run ``run_id``'s drawn ``values``."""
@@ -164,12 +191,17 @@ class Task:
         refuses them."""
         run_ids = np.asarray(run_ids, dtype=np.int64)
         if self.spec is None:
-            base = stack_inputs([self.base.kernel_inputs(0)])._asdict()
             return KernelInputs(**{k: run_ids if k == "run_id" else
-                                   np.repeat(a, run_ids.size, axis=0) for k, a in base.items()})
+                                   np.repeat(a, run_ids.size, axis=0)
+                                   for k, a in self._base_inputs._asdict().items()})
         values = self.draw(run_ids) if values is None else values
         packing.validate(self.spec, run_ids, values)
-        inputs, _ = packing.stacked_inputs(self.spec, run_ids, values)
+        if self._plan is None:  # packed as packing decides, call by call
+            inputs, _ = packing.stacked_inputs(self.spec, run_ids, values)
+        else:
+            arrays = packing._fill(self._plan, run_ids, values)
+            arrays["npieces"] = arrays["npieces"].astype(np.int64)
+            inputs = KernelInputs(**arrays)
         unlimited = np.flatnonzero(~np.isfinite(inputs.act[:, core.ACT_LIMIT]))
         if unlimited.size:  # the scenario's own message
             k = int(unlimited[0])
@@ -182,55 +214,114 @@ class Task:
                 for i, r in enumerate(run_ids)]
 
 
+class Draws:
+    """``spec.draw`` for every input at once: the counter-based uniforms of
+    ``campaign.distributions.uniforms`` for all keys in one pass of integer arithmetic (the
+    same bits), normal and uniform inputs sampled from arrays of their parameters (the same
+    operations, elementwise), any other distribution by its own ``sample``: a few tens of
+    µs a call instead of ~25 µs per input."""
+
+    def __init__(self, spec: CampaignSpec):
+        self.keys = [u.key for u in spec.uncertain]
+        crc = np.array([zlib.crc32(k.encode()) for k in self.keys], np.uint64)
+        with np.errstate(over="ignore"):
+            self._z0 = rng.mix64(np.full(len(crc), np.uint64(spec.seed)) * rng.GOLDEN + crc)[:, None]
+        dists = [u.dist for u in spec.uncertain]
+        self._normal = [k for k, d in enumerate(dists)
+                        if isinstance(d, distributions.Normal) and d.std != 0.0]
+        normal = [dists[k] for k in self._normal]
+        col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731
+        self._mean, self._std = col([d.mean for d in normal]), col([d.std for d in normal])
+        lo, hi = zip(*((d.low, d.high) for d in normal)) if normal else ((), ())
+        self._a = col(ndtr((np.array(lo) - self._mean[:, 0]) / self._std[:, 0]))
+        self._b = col(ndtr((np.array(hi) - self._mean[:, 0]) / self._std[:, 0]))
+        self._uniform = [k for k, d in enumerate(dists) if isinstance(d, distributions.Uniform)]
+        self._low = col([dists[k].low for k in self._uniform])
+        self._high = col([dists[k].high for k in self._uniform])
+        done = set(self._normal) | set(self._uniform)
+        self._other = [(k, d) for k, d in enumerate(dists) if k not in done]
+
+    def __call__(self, runs: np.ndarray) -> dict[str, np.ndarray]:
+        with np.errstate(over="ignore"):
+            z = rng.mix64(self._z0 ^ (np.asarray(runs, np.uint64) * rng.MIX1))
+            z = rng.mix64(z + np.uint64(1))  # draw 0
+        u = ((z >> np.uint64(11)).astype(np.float64) + 0.5) / 9007199254740992.0
+        out = np.empty_like(u)
+        if self._normal:
+            a, b = self._a, self._b
+            out[self._normal] = self._mean + self._std * ndtri(a + u[self._normal] * (b - a))
+        if self._uniform:
+            out[self._uniform] = self._low + (self._high - self._low) * u[self._uniform]
+        values = dict(zip(self.keys, out))
+        for k, d in self._other:
+            values[self.keys[k]] = d.sample(u[k].copy())
+        return values
+
+
 class EpisodeInputs:
     """The kernel inputs of each environment's next episodes, packed ahead.
 
     When environments run out, the spec's draws of their next episodes are drawn, packed
     (``campaign.packing``: the Monte Carlo's slots, no scenario per run) and checked (the
-    scenario's own checks, a finite rudder limit) in one call for all of them. A call costs
-    about a millisecond, and a run ~50 µs to check and a few µs to pack: an environment at
-    its episode e gets episodes e to 2e + 1 (at most ``block``), so calls become rare
-    while no more than about half of what is packed goes unused."""
+    scenario's own checks, a finite rudder limit) in one call for all of them, kept as one
+    stacked block. A call costs ~0.3 ms, and a run ~50 µs to check and a few µs to pack:
+    an environment at its episode e gets episodes e to 2e + 1 (at most ``block``), so calls
+    become rare while no more than about half of what is packed goes unused."""
 
     def __init__(self, task: Task, n: int, block: int = 32):
         self.task, self.block = task, block
         self.start = [None] * n  # (seed, first episode) of each environment's block
-        self.rows: list = [None] * n  # its inputs, one KernelInputs row per episode
-        self.values: list[dict] = [{}] * n  # its drawn values, by input
+        self.size = [0] * n      # episodes packed for it
+        self.where: list = [None] * n  # (stacked block: KernelInputs, values; its first row)
 
     def inputs(self, rows, seeds, episodes) -> KernelInputs:
         """The stacked inputs of episode ``episodes[k]`` of seed ``seeds[k]`` for each
         environment ``rows[k]``, in that order."""
         stale = [k for k, (i, s, e) in enumerate(zip(rows, seeds, episodes))
                  if self.start[i] is None or self.start[i][0] != s
-                 or not 0 <= e - self.start[i][1] < len(self.rows[i])]
+                 or not 0 <= e - self.start[i][1] < self.size[i]]
         if stale:
             self._refill([rows[k] for k in stale], [seeds[k] for k in stale],
                          [episodes[k] for k in stale])
-        return stack_inputs([self.rows[i][e - self.start[i][1]]
-                             for i, e in zip(rows, episodes)])
+        blocks: dict[int, tuple] = {}  # id → (block, positions, its rows)
+        for k, (i, e) in enumerate(zip(rows, episodes)):
+            (packed, _), first = self.where[i]
+            entry = blocks.setdefault(id(packed), (packed, [], []))
+            entry[1].append(k)
+            entry[2].append(first + e - self.start[i][1])
+        if len(blocks) == 1:
+            packed, _, at = next(iter(blocks.values()))
+            return KernelInputs(*(a[at] for a in packed))
+        parts = list(blocks.values())
+        fields = []
+        for f in range(len(KernelInputs._fields)):
+            arrays = [p[0][f] for p in parts]
+            shape = tuple(max(s) for s in zip(*(a.shape[1:] for a in arrays)))
+            out = np.zeros((len(rows), *shape), dtype=arrays[0].dtype)
+            for a, (_, pos, at) in zip(arrays, parts):  # zero-padded as stack_inputs pads
+                out[(pos, *(slice(0, m) for m in a.shape[1:]))] = a[at]
+            fields.append(out)
+        return KernelInputs(*fields)
 
     def scenario(self, i: int, seed: int | None, episode: int) -> Scenario:
         """The scenario of environment ``i``'s episode (built on request: the same inputs;
         before its first episode, the task's base)."""
         if self.start[i] is None:
             return self.task.base
-        j = episode - self.start[i][1]
-        values = {key: v[j] for key, v in self.values[i].items()}
-        return self.task.scenario(episode_run_id(seed, episode), values)
+        (_, values), first = self.where[i]
+        j = first + episode - self.start[i][1]
+        return self.task.scenario(episode_run_id(seed, episode),
+                                  {key: v[j] for key, v in values.items()})
 
     def _refill(self, rows, seeds, episodes) -> None:
         sizes = [min(self.block, e + 2) for e in episodes]
         ids = np.array([episode_run_id(s, e + j) for s, e, m in zip(seeds, episodes, sizes)
                         for j in range(m)], dtype=np.int64)
         values = self.task.draw(ids)
-        packed = self.task.inputs(ids, values)
+        block = (self.task.inputs(ids, values), values)
         first = 0
         for i, s, e, m in zip(rows, seeds, episodes, sizes):
-            self.start[i] = (s, e)
-            part = range(first, first + m)
-            self.rows[i] = [KernelInputs(*(a[j] for a in packed)) for j in part]
-            self.values[i] = {key: v[first:first + m] for key, v in values.items()}
+            self.start[i], self.size[i], self.where[i] = (s, e), m, (block, first)
             first += m
 
 
