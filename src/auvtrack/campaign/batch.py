@@ -152,24 +152,25 @@ class _Group:
         self._call(core.init_batch, self.inputs, self.state, rows)
 
     def snapshot(self, meas: np.ndarray, ref: np.ndarray, x: np.ndarray) -> None:
+        """Each run's snapshot into its batch row of ``meas``, ``ref``, ``x``."""
         self._call(core.snapshot_batch, self.kernels[3], self.inputs, self.cfg, self.state,
-                   meas, ref, x)
+                   self.rows, meas, ref, x)
 
     def fits(self, inputs: KernelInputs) -> bool:
-        """Stacked ``inputs`` (leading run axis) fit this group's padded arrays (a reset can
-        write them in place)."""
-        return all(np.ndim(new) == np.ndim(have)
-                   and all(a <= b for a, b in zip(np.shape(new)[1:], np.shape(have)[1:]))
+        """Stacked ``inputs`` (arrays with a leading run axis) fit this group's padded arrays
+        (a reset can write them in place)."""
+        return all(new.ndim == have.ndim
+                   and all(a <= b for a, b in zip(new.shape[1:], have.shape[1:]))
                    for new, have in zip(inputs, self.inputs))
 
     def write(self, rows: np.ndarray, inputs: KernelInputs) -> None:
-        """Put stacked ``inputs`` in ``rows``, padded as :func:`stack_inputs` pads."""
+        """Put stacked ``inputs`` (arrays) in ``rows``, padded as :func:`stack_inputs` pads."""
         for new, have in zip(inputs, self.inputs):
-            if have.ndim == 1:
+            if new.shape[1:] == have.shape[1:]:
                 have[rows] = new
             else:
                 have[rows] = 0
-                have[(rows, *(slice(0, n) for n in np.shape(new)[1:]))] = new
+                have[(rows, *(slice(0, n) for n in new.shape[1:]))] = new
 
     def active_rows(self) -> np.ndarray:
         return np.flatnonzero(self.state.counters[:, core.C_DONE] == 0)
@@ -270,7 +271,9 @@ class BatchSimulation:
             self._restart(indices)  # the same inputs: reset states in place
             return
         packed = inputs is not None
-        if not packed:
+        if packed:
+            inputs = KernelInputs(*(np.asarray(a) for a in inputs))
+        else:
             inputs = stack_inputs([self.scenarios[i].kernel_inputs(int(self.run_ids[i]))
                                    for i in indices])
         where = np.array([self._where[i] for i in indices])
@@ -287,9 +290,11 @@ class BatchSimulation:
         else:
             self._keep_inputs(indices, inputs)
             for g in groups:
+                if len(groups) == 1:
+                    self._groups[g].write(where[:, 1], inputs)
+                    continue
                 mine = np.flatnonzero(where[:, 0] == g)
-                self._groups[g].write(where[mine, 1],
-                                      KernelInputs(*(np.asarray(a)[mine] for a in inputs)))
+                self._groups[g].write(where[mine, 1], KernelInputs(*(a[mine] for a in inputs)))
         self._restart(indices)
 
     def _keep_inputs(self, indices, inputs: KernelInputs) -> None:
@@ -327,14 +332,11 @@ class BatchSimulation:
     def snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`Simulation.snapshot` of every run: (N, N_MEAS) measurements, (N, N_REF)
         references, (N, N_FIXED) true states, in batch order, one compiled call a group."""
-        shapes = (core.N_MEAS, core.N_REF, core.N_FIXED)
-        out = [np.empty((len(self), k)) for k in shapes]
+        n = len(self)
+        out = (np.empty((n, core.N_MEAS)), np.empty((n, core.N_REF)), np.empty((n, core.N_FIXED)))
         for g in self._groups:
-            parts = [np.empty((len(g.members), k)) for k in shapes]
-            g.snapshot(*parts)
-            for o, p in zip(out, parts):
-                o[g.rows] = p
-        return tuple(out)
+            g.snapshot(*out)
+        return out
 
     @property
     def verdict(self) -> list[str]:

@@ -516,17 +516,20 @@ def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg,
 
 
 @jit(_nrt=False)  # borrows its caller's arrays: no reference counting of the shared rows
-def _snapshot_rows(reference, inp, cfg, st, meas, ref, x, work):
-    for r in range(meas.shape[0]):
-        _snapshot_row(reference, _run_row(inp, r), cfg, _state_row(st, r), meas[r], ref[r],
-                      x[r], work[r])
+def _snapshot_rows(reference, inp, cfg, st, dest, meas, ref, x, work):
+    for r in range(dest.shape[0]):
+        d = dest[r]
+        _snapshot_row(reference, _run_row(inp, r), cfg, _state_row(st, r), meas[d], ref[d],
+                      x[d], work[r])
 
 
 @jit
-def snapshot_batch(reference, inp, cfg, st, meas, ref, x):
-    """:func:`snapshot` of every run of a stacked batch (row r into ``meas[r]`` ...).
+def snapshot_batch(reference, inp, cfg, st, dest, meas, ref, x):
+    """:func:`snapshot` of every run of a stacked batch, run r into row ``dest[r]`` of
+    ``meas``, ``ref`` and ``x`` (a batch's groups write straight into batch order).
 
     One thread, ~0.15 µs a run: the rows' views are not reference counted and the scratch
     is one allocation (a call of :func:`snapshot` a row, counting and copying, took 5 µs a
     run). Starting and joining a parallel region costs more than that on a busy machine."""
-    _snapshot_rows(reference, inp, cfg, st, meas, ref, x, np.empty((meas.shape[0], N_SNAP_WORK)))
+    _snapshot_rows(reference, inp, cfg, st, dest, meas, ref, x,
+                   np.empty((dest.shape[0], N_SNAP_WORK)))

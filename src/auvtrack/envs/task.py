@@ -61,9 +61,10 @@ MEAS_Y, MEAS_PSI, MEAS_R, MEAS_YDOT = 1, 2, 4, 5
 REF_Y, REF_YDOT, REF_YDDOT, REF_PSI, REF_PSIDOT, REF_PSIDDOT = range(6)
 X_Y, X_PSI, X_DS, X_DB = 1, 2, 5, 6
 # observation 0-3 = measurement minus reference, 4-8 = reference
-_MEAS_ERR = [MEAS_Y, MEAS_YDOT, MEAS_PSI, MEAS_R]
-_REF_ERR = [REF_Y, REF_YDOT, REF_PSI, REF_PSIDOT]
-_REF_FF = [REF_YDOT, REF_YDDOT, REF_PSI, REF_PSIDOT, REF_PSIDDOT]
+_MEAS_ERR = np.array([MEAS_Y, MEAS_YDOT, MEAS_PSI, MEAS_R])
+_REF_ERR = np.array([REF_Y, REF_YDOT, REF_PSI, REF_PSIDOT])
+_REF_FF = np.array([REF_YDOT, REF_YDDOT, REF_PSI, REF_PSIDOT, REF_PSIDDOT])
+_UNSCALED = bool(np.all(_SCALE == 1.0))  # x / 1.0 is x: the division is skipped
 
 
 def _data_path(name: str) -> str:
@@ -391,14 +392,21 @@ def observe(meas: np.ndarray, ref: np.ndarray, rudders_deg: np.ndarray,
     """(N, N_OBS) float32 observations from the engine's (N, 8) measurements, (N, 6)
     references, (N, 2) applied rudders (deg) and (N,) rudder limits (deg)."""
     obs = np.empty((meas.shape[0], N_OBS))
-    obs[:, :4] = meas[:, _MEAS_ERR] - ref[:, _REF_ERR]
+    np.subtract(meas[:, _MEAS_ERR], ref[:, _REF_ERR], out=obs[:, :4])
     obs[:, 4:9] = ref[:, _REF_FF]
-    obs[:, 9:] = rudders_deg / limit_deg[:, None]
-    obs /= _SCALE
+    np.divide(rudders_deg, limit_deg[:, None], out=obs[:, 9:])
+    if not _UNSCALED:
+        obs /= _SCALE
     if not np.isfinite(obs).all():  # a non-finite state (the run has ended)
         np.nan_to_num(obs, copy=False, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND)
-    np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
+    _clip(obs, OBS_LOW, OBS_HIGH)
     return obs.astype(np.float32)
+
+
+def _clip(x: np.ndarray, low, high) -> np.ndarray:
+    """``np.clip(x, low, high, out=x)``, the same numbers (max, then min) without its
+    wrapper's cost on small arrays."""
+    return np.minimum(np.maximum(x, low, out=x), high, out=x)
 
 
 def step_cost(state: np.ndarray, ref: np.ndarray, action: np.ndarray, reward: Reward,
@@ -406,12 +414,14 @@ def step_cost(state: np.ndarray, ref: np.ndarray, action: np.ndarray, reward: Re
     """(N,) Δ · cost of a step: true errors of the (N, 7) plant states against the (N, 6)
     references at the end of the step, each clipped to its divergence bound (``bounds``:
     L, rad), and the (N, 2) actions in [-1, 1]."""
-    ey = np.clip(state[:, X_Y] - ref[:, REF_Y], -bounds[0], bounds[0])
-    ep = np.clip(state[:, X_PSI] - ref[:, REF_PSI], -bounds[1], bounds[1])
+    ey = _clip(state[:, X_Y] - ref[:, REF_Y], -bounds[0], bounds[0])
+    ep = _clip(state[:, X_PSI] - ref[:, REF_PSI], -bounds[1], bounds[1])
     a_s, a_b = action[:, 0], action[:, 1]
     cost = (reward.weight_y * (ey * ey) + reward.weight_psi * (ep * ep)
             + reward.weight_rudder * (a_s * a_s + a_b * a_b))
-    return period * np.nan_to_num(cost, nan=0.0)  # non-finite: terminated, penalty instead
+    if not np.isfinite(cost).all():  # non-finite: terminated, penalty instead
+        cost = np.nan_to_num(cost, nan=0.0)
+    return period * cost
 
 
 def describe() -> list[dict[str, Any]]:

@@ -51,6 +51,8 @@ class TrackingVectorEnv(VectorEnv):
         self._rate_limited = np.zeros(self.num_envs, dtype=bool)
         self._ended = np.zeros(self.num_envs, dtype=bool)
         self._t_final = self.task.base.settings.t_final
+        self._period, self._bounds = self.task.control_period, self.task.error_bounds
+        self._failure_rate = self.task.failure_rate
 
     # --- resets ---------------------------------------------------------------------
     def _start(self, rows: np.ndarray, seeds) -> dict[str, Any]:
@@ -107,7 +109,7 @@ class TrackingVectorEnv(VectorEnv):
         if self._engine is None:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
-        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(n, 2), -1.0, 1.0)
+        a = T._clip(np.array(actions, dtype=np.float64).reshape(n, 2), -1.0, 1.0)
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and self._ended.any():
             raise ValueError("autoreset is disabled and environments "
@@ -124,15 +126,16 @@ class TrackingVectorEnv(VectorEnv):
             self._merge(infos, restart, self._start(restart, [None] * restart.size))
             cmd[restart] = 0.0
         meas, ref, state = eng.snapshot()
-        rudders = np.where(self._rate_limited[:, None], state[:, T.X_DS:T.X_DB + 1], cmd)
+        rudders = (np.where(self._rate_limited[:, None], state[:, T.X_DS:T.X_DB + 1], cmd)
+                   if self._rate_limited.any() else cmd)
         obs = T.observe(meas, ref, rudders, self._limit)
-        rewards = -T.step_cost(state, ref, a, self.task.reward, self.task.control_period,
-                               self.task.error_bounds)
+        rewards = -T.step_cost(state, ref, a, self.task.reward, self._period, self._bounds)
         status, done, t = eng.status, eng.done, eng.t_T
         ok = status == core.STATUS_OK
         terminated = done & ~ok
         truncated = done & ok
-        rewards -= np.where(terminated, (self._t_final - t) * self.task.failure_rate, 0.0)
+        if terminated.any():  # (elsewhere, r - 0 is r: only these rows change)
+            rewards[terminated] -= ((self._t_final - t) * self._failure_rate)[terminated]
         if restart is not None and restart.size:
             rewards[restart] = 0.0
         infos["t_T"], infos["_t_T"] = t, np.ones(n, dtype=bool)
