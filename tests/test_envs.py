@@ -304,3 +304,90 @@ def test_readme_documents_the_action_and_reward_as_defined():
     c_max = env.task.failure_rate
     assert math.isclose(c_max, 5.0 ** 2 + (math.pi / 2) ** 2 + 2 * w.weight_rudder)
     assert f"({c_max:.1f} per T on the default task)" in readme
+
+
+# A spec with every kind of distribution (a truncated and a fixed normal, a relative
+# uniform, a log-uniform, a choice) and a disturbance the choice picks the channel of.
+ALL_DISTS_SPEC = {
+    "scenario": "seed-ct-dist10", "seed": 9,
+    "set": ["rudders.limit_deg=30", "settings.t_final=2"],
+    "uncertain": {
+        "initial.y": {"dist": "normal", "mean": 0.0, "std": 0.5, "min": -0.3, "max": 0.9},
+        "initial.psi_deg": {"dist": "normal", "mean": 3.0, "std": 0.0},
+        "rudders.limit_deg": {"dist": "uniform", "rel_low": -0.1, "rel_high": 0.2},
+        "u": {"dist": "loguniform", "low": 0.8, "high": 1.25},
+        "coefficients.hydrodynamic": {"dist": "normal", "rel_std": 0.05},
+        "disturbance.channel": {"dist": "choice", "values": ["bow", "stern"]},
+    },
+}
+
+
+@pytest.mark.parametrize("spec", [None, ALL_DISTS_SPEC])
+def test_task_draws_all_inputs_at_once_as_the_spec_draws_them(spec):
+    """One pass over all inputs gives spec.draw's numbers to the last bit."""
+    from auvtrack.campaign.spec import from_data
+
+    task = T.load_task(spec=None if spec is None else from_data(spec, "all"))
+    runs = np.array([0, 1, 7, 2 ** 40 + 3, 2 ** 63 - 1], dtype=np.int64)
+    want, got = task.spec.draw(runs), task.draw(runs)
+    assert list(got) == list(want)
+    for key in want:
+        assert got[key].dtype == want[key].dtype and got[key].tobytes() == want[key].tobytes()
+
+
+@pytest.mark.parametrize("spec", [None, NOISY_SPEC, ALL_DISTS_SPEC])
+def test_packed_episodes_are_the_monte_carlo_packing(spec):
+    """The task's packing (its plan filled directly once probed, or packing's own call by
+    call with a choice) and the episodes' blocks, gathered across refills, give
+    campaign.packing's stacked inputs bit for bit."""
+    from auvtrack.campaign import packing
+    from auvtrack.campaign.spec import from_data
+
+    task = T.load_task(spec=None if spec is None else from_data(spec, "x"))
+    assert (task._plan is None) == (spec is ALL_DISTS_SPEC)
+    ids = np.array([T.episode_run_id(5, e) for e in range(6)], dtype=np.int64)
+    want, _ = packing.stacked_inputs(task.spec, ids, task.spec.draw(ids))
+    got = task.inputs(ids)
+    for name, a, b in zip(want._fields, want, got):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
+    episodes = T.EpisodeInputs(task, 3, block=2)
+    first = episodes.inputs([0, 1, 2], [5, 6, 7], [0, 0, 0])  # one block
+    later = episodes.inputs([2, 0], [7, 5], [1, 2])  # env 2's first block, env 0's second
+    for rows, seeds, eps in (([0, 1, 2], [5, 6, 7], [0, 0, 0]), ([2, 0], [7, 5], [1, 2])):
+        ids = np.array([T.episode_run_id(s, e) for s, e in zip(seeds, eps)], dtype=np.int64)
+        want, _ = packing.stacked_inputs(task.spec, ids, task.spec.draw(ids))
+        got = first if eps[0] == 0 else later
+        for name, a, b in zip(want._fields, want, got):
+            assert a.dtype == b.dtype and np.array_equal(a, b), name
+
+
+def test_observation_and_cost_are_their_numpy_formulas_to_the_bit():
+    """The compiled observation and cost against the documented formulas in numpy (errors
+    measured minus reference, feedforward, rudders / limit; clipped errors squared), on
+    random rows with NaN and ±inf entries (an ended run)."""
+    rng = np.random.default_rng(1)
+    n = 500
+    meas, ref = rng.normal(0, 80, (n, 8)), rng.normal(0, 80, (n, 6))
+    state, rud = rng.normal(0, 5, (n, 7)), rng.normal(0, 40, (n, 2))
+    lim, act = rng.uniform(1, 40, n), rng.uniform(-1, 1, (n, 2))
+    for arr in (meas, ref, state, rud):
+        arr.flat[rng.integers(0, arr.size, 30)] = rng.choice([np.nan, np.inf, -np.inf], 30)
+    with np.errstate(invalid="ignore"):
+        obs = np.empty((n, T.N_OBS))
+        obs[:, :4] = meas[:, [T.MEAS_Y, T.MEAS_YDOT, T.MEAS_PSI, T.MEAS_R]] \
+            - ref[:, [T.REF_Y, T.REF_YDOT, T.REF_PSI, T.REF_PSIDOT]]
+        obs[:, 4:9] = ref[:, [T.REF_YDOT, T.REF_YDDOT, T.REF_PSI, T.REF_PSIDOT, T.REF_PSIDDOT]]
+        obs[:, 9:] = rud / lim[:, None]
+        obs = np.nan_to_num(obs / T._SCALE, nan=0.0, posinf=T.OBS_BOUND, neginf=-T.OBS_BOUND)
+        want = np.clip(obs, T.OBS_LOW, T.OBS_HIGH).astype(np.float32)
+        got = T.observe(meas, ref, rud, lim)
+        assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
+        assert T.observe(meas[3:4], ref[3:4], rud[3:4], lim[3:4]).tobytes() == want[3:4].tobytes()
+        w, bounds = T.Reward(2, 3, 0.5), (5.0, 1.5)
+        ey = np.clip(state[:, T.X_Y] - ref[:, T.REF_Y], -bounds[0], bounds[0])
+        ep = np.clip(state[:, T.X_PSI] - ref[:, T.REF_PSI], -bounds[1], bounds[1])
+        cost = (w.weight_y * (ey * ey) + w.weight_psi * (ep * ep)
+                + w.weight_rudder * (act[:, 0] * act[:, 0] + act[:, 1] * act[:, 1]))
+        want = 0.05 * np.nan_to_num(cost, nan=0.0)
+        assert np.isnan(cost).any()
+        assert T.step_cost(state, ref, act, w, 0.05, bounds).tobytes() == want.tobytes()

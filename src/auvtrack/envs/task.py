@@ -1,10 +1,11 @@
-"""The tracking task behind the environments, in numpy only (no gymnasium here).
+"""The tracking task behind the environments, in numpy and two small compiled loops (no
+gymnasium here).
 
 What the agent sees, what it does and what it is paid, for one run or a stack of runs:
 the single and the vector environment both call these functions, on (N, .) arrays with
 N = 1 or N = num_envs, so a vector environment's row is the single environment's value to
-the last bit (only +, -, ×, / and clipping act on the numbers; no transcendental function
-whose SIMD and scalar versions might differ).
+the last bit (row by row, only +, -, ×, / and clipping act on the numbers; no
+transcendental function whose SIMD and scalar versions might differ).
 
 Units are the seed's normalized ones (L, U, T = L/U), angles in rad inside, rudders in deg.
 """
@@ -25,7 +26,7 @@ from scipy.special import ndtr, ndtri
 from ..campaign import distributions, packing
 from ..campaign.batch import stack_inputs
 from ..campaign.spec import CampaignSpec, load_spec
-from ..core import rng
+from ..core import jit, rng
 from ..core import sim as core
 from ..config import ConfigError, check
 from ..scenarios import load_scenario
@@ -64,7 +65,6 @@ X_Y, X_PSI, X_DS, X_DB = 1, 2, 5, 6
 _MEAS_ERR = np.array([MEAS_Y, MEAS_YDOT, MEAS_PSI, MEAS_R])
 _REF_ERR = np.array([REF_Y, REF_YDOT, REF_PSI, REF_PSIDOT])
 _REF_FF = np.array([REF_YDOT, REF_YDDOT, REF_PSI, REF_PSIDOT, REF_PSIDDOT])
-_UNSCALED = bool(np.all(_SCALE == 1.0))  # x / 1.0 is x: the division is skipped
 
 
 def _data_path(name: str) -> str:
@@ -391,37 +391,74 @@ def observe(meas: np.ndarray, ref: np.ndarray, rudders_deg: np.ndarray,
             limit_deg: np.ndarray) -> np.ndarray:
     """(N, N_OBS) float32 observations from the engine's (N, 8) measurements, (N, 6)
     references, (N, 2) applied rudders (deg) and (N,) rudder limits (deg)."""
-    obs = np.empty((meas.shape[0], N_OBS))
-    np.subtract(meas[:, _MEAS_ERR], ref[:, _REF_ERR], out=obs[:, :4])
-    obs[:, 4:9] = ref[:, _REF_FF]
-    np.divide(rudders_deg, limit_deg[:, None], out=obs[:, 9:])
-    if not _UNSCALED:
-        obs /= _SCALE
-    if not np.isfinite(obs).all():  # a non-finite state (the run has ended)
-        np.nan_to_num(obs, copy=False, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND)
-    _clip(obs, OBS_LOW, OBS_HIGH)
-    return obs.astype(np.float32)
-
-
-def _clip(x: np.ndarray, low, high) -> np.ndarray:
-    """``np.clip(x, low, high, out=x)``, the same numbers (max, then min) without its
-    wrapper's cost on small arrays."""
-    return np.minimum(np.maximum(x, low, out=x), high, out=x)
+    obs = np.empty((meas.shape[0], N_OBS), dtype=np.float32)
+    _observe_rows(meas, ref, rudders_deg, limit_deg, obs)
+    return obs
 
 
 def step_cost(state: np.ndarray, ref: np.ndarray, action: np.ndarray, reward: Reward,
               period: float, bounds: tuple[float, float]) -> np.ndarray:
     """(N,) Δ · cost of a step: true errors of the (N, 7) plant states against the (N, 6)
     references at the end of the step, each clipped to its divergence bound (``bounds``:
-    L, rad), and the (N, 2) actions in [-1, 1]."""
-    ey = _clip(state[:, X_Y] - ref[:, REF_Y], -bounds[0], bounds[0])
-    ep = _clip(state[:, X_PSI] - ref[:, REF_PSI], -bounds[1], bounds[1])
-    a_s, a_b = action[:, 0], action[:, 1]
-    cost = (reward.weight_y * (ey * ey) + reward.weight_psi * (ep * ep)
-            + reward.weight_rudder * (a_s * a_s + a_b * a_b))
-    if not np.isfinite(cost).all():  # non-finite: terminated, penalty instead
-        cost = np.nan_to_num(cost, nan=0.0)
-    return period * cost
+    L, rad), and the (N, 2) actions in [-1, 1]; a non-finite cost (the run has ended,
+    the penalty is paid instead) is 0."""
+    cost = np.empty(state.shape[0])
+    _cost_rows(state, ref, action, float(reward.weight_y), float(reward.weight_psi),
+               float(reward.weight_rudder), float(period), float(bounds[0]),
+               float(bounds[1]), cost)
+    return cost
+
+
+def clip_action(action, n: int) -> np.ndarray:
+    """(n, 2) float64 copy of ``action`` clipped to [-1, 1]: ``np.clip``'s numbers (max,
+    then min; NaN stays NaN) without its wrapper's cost on small arrays."""
+    a = np.array(action, dtype=np.float64).reshape(n, 2)
+    return np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+
+
+# One compiled pass over the rows each (a few µs a call, where a dozen numpy operations
+# cost ~1 µs each at small N); row by row, so a row's numbers do not depend on N.
+@jit(inline="always")
+def _clip1(v, low, high):
+    """``np.clip`` of one number (NaN stays NaN)."""
+    if v < low:
+        return low
+    if v > high:
+        return high
+    return v
+
+
+@jit(inline="always")
+def _entry(v, j):
+    """Observation entry ``j`` from its quantity: scaled, a non-finite value (the run has
+    ended) to 0 (NaN) or the bound (±inf), clipped, rounded to float32."""
+    v = v / _SCALE[j]
+    if np.isnan(v):
+        v = 0.0
+    return np.float32(_clip1(v, OBS_LOW[j], OBS_HIGH[j]))
+
+
+@jit
+def _observe_rows(meas, ref, rudders_deg, limit_deg, obs):
+    for r in range(meas.shape[0]):
+        for j in range(4):
+            obs[r, j] = _entry(meas[r, _MEAS_ERR[j]] - ref[r, _REF_ERR[j]], j)
+        for j in range(5):
+            obs[r, 4 + j] = _entry(ref[r, _REF_FF[j]], 4 + j)
+        for j in range(2):
+            obs[r, 9 + j] = _entry(rudders_deg[r, j] / limit_deg[r], 9 + j)
+
+
+@jit
+def _cost_rows(state, ref, action, weight_y, weight_psi, weight_rudder, period, bound_y,
+               bound_psi, cost):
+    for r in range(state.shape[0]):
+        ey = _clip1(state[r, X_Y] - ref[r, REF_Y], -bound_y, bound_y)
+        ep = _clip1(state[r, X_PSI] - ref[r, REF_PSI], -bound_psi, bound_psi)
+        a_s, a_b = action[r, 0], action[r, 1]
+        c = (weight_y * (ey * ey) + weight_psi * (ep * ep)
+             + weight_rudder * (a_s * a_s + a_b * a_b))
+        cost[r] = period * c if np.isfinite(c) else 0.0
 
 
 def describe() -> list[dict[str, Any]]:

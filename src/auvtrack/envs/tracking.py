@@ -97,7 +97,7 @@ class TrackingEnv(gym.Env):
     def step(self, action):
         if self._engine is None:
             raise RuntimeError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(1, 2), -1.0, 1.0)
+        a = T.clip_action(action, 1)
         cmd = a * self._limit[:, None]
         eng = self._engine
         eng.advance(self.task.hold_steps, cmd)

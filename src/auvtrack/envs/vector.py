@@ -109,7 +109,7 @@ class TrackingVectorEnv(VectorEnv):
         if self._engine is None:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
-        a = T._clip(np.array(actions, dtype=np.float64).reshape(n, 2), -1.0, 1.0)
+        a = T.clip_action(actions, n)
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and self._ended.any():
             raise ValueError("autoreset is disabled and environments "
