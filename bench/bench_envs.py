@@ -7,8 +7,9 @@ control period 0.05 T, dt = 1e-3, uniform random actions, episodes ending and re
 they do): environment steps per second of TrackingVectorEnv, of gymnasium's SyncVectorEnv
 over N TrackingEnv, and of the bare batch engine doing the same integration
 (BatchSimulation.advance with the same held commands, ended runs restarted in place), so the
-environment layer's cost is t_env / t_kernel - 1. The load average is printed beside each
-figure (the machine may be shared).
+environment layer's cost is t_env / t_kernel - 1. Kernel and environment are timed in
+turn ``--rounds`` times (default 2) and the best of each is kept, so a burst of load on a
+shared machine weighs on neither alone; the load average is printed beside each figure.
 """
 from __future__ import annotations
 
@@ -56,6 +57,8 @@ def kernel_rate(n: int, steps: int, rng) -> float:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
+    p.add_argument("--rounds", type=int, default=2,
+                   help="kernel and environment timed in turn this many times, best kept")
     p.add_argument("--json", help="also write the figures to this file")
     args = p.parse_args(argv)
     import gymnasium as gym
@@ -73,10 +76,12 @@ def main(argv=None) -> int:
         sync_steps = max(2, min(steps, 10_000 // n)) if not args.quick else max(2, 200 // n)
         row = {"N": n, "steps": steps}
         row["load_before"] = load()
-        row["kernel"] = kernel_rate(n, steps, rng)
-        row["load_kernel"] = load()
-        row["vector"] = vector_rate(TrackingVectorEnv(n), steps, rng)
-        row["load_vector"] = load()
+        row["kernel"] = row["vector"] = 0.0
+        for _ in range(max(1, args.rounds)):
+            row["kernel"] = max(row["kernel"], kernel_rate(n, steps, rng))
+            row["load_kernel"] = load()
+            row["vector"] = max(row["vector"], vector_rate(TrackingVectorEnv(n), steps, rng))
+            row["load_vector"] = load()
         sync = gym.vector.SyncVectorEnv([TrackingEnv for _ in range(n)])
         row["sync"] = vector_rate(sync, sync_steps, rng)
         row["load_sync"] = load()
