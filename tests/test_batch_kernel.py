@@ -108,6 +108,33 @@ def test_path_following_runs_equal_simulate_wherever_they_sit():
         assert_same(batch.result(i), singles[name], (i, name))
 
 
+def test_runs_sharing_a_reference_table_equal_simulate():
+    """Runs with the same reference at the same step read it from one table: runs of two
+    references side by side, runs restarted part-way (at other steps than their
+    neighbours), and one call longer than the table (``core.sim.TABLE_STEPS``)."""
+    from auvtrack.campaign.batch import BatchSimulation
+    from auvtrack.core import sim
+    law = LAWS["computed_torque"]
+    settings = Settings(t_final=1.5 * sim.TABLE_STEPS * 1e-3, dt=1e-3, save_every=97)
+    first = Scenario(controller=law, reference=SumOfSines.seed(2.0, 1.0, 1.0, "cos"),
+                     settings=settings)
+    second = dataclasses.replace(first, reference=SumOfSines.seed(1.0, 0.5, 1.3, "cos"))
+    order = [first, second, first, first, second, first]
+    batch = BatchSimulation(order, save_every=None, workers=2)
+    batch.advance(2 * sim.TABLE_STEPS)  # beyond one table: pieces inside the call
+    restarted = [1, 3]
+    batch.reset(restarted)
+    batch.advance(1000)
+    batch.reset([0, 2, 5])  # these three share a table, 1 and 3 run beside it
+    batch.advance(settings.n_steps)
+    got = batch.result()
+    want = {id(sc): simulate(sc) for sc in (first, second)}
+    assert len({want[id(first)].metrics["rms_error_y_L"],
+                want[id(second)].metrics["rms_error_y_L"]}) == 2
+    for i, sc in enumerate(order):
+        assert_same(got.result(i), want[id(sc)], i)
+
+
 def test_no_fast_math_and_no_vector_math_library():
     """Bit-identity needs IEEE arithmetic and the scalar libm: no fastmath in the kernels'
     options, and Intel SVML off (numba turns it on when icc_rt is installed)."""

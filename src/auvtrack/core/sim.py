@@ -94,8 +94,9 @@ def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate,
     """dX/dt, dZ/dt of the closed loop at (t, X, Z). Fills ``ref`` and ``meas``.
 
     ``same_t``: t is that of the previous call (RK4 stage 3; stage 1 where i·dt equals the
-    previous stage 4's t + dt), whose reference is still in ``ref`` (the reference depends
-    on t only, the laws only read it, a path's guidance rewrites all of it).
+    previous stage 4's t + dt), whose reference is still in ``ref``, or the caller copied
+    the reference at t there (the reference depends on t only, the laws only read it, a
+    path's guidance rewrites all of it).
     ``guidance`` (``core.guidance``) runs between the measurement and the law: for a path it
     rewrites ``meas`` and ``ref`` into the path frame and integrates its state (in Z, after
     the law's own).
@@ -282,19 +283,40 @@ def advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, o
     ``external``: hold the command ``ext_cmd`` (stern, bow deg) in every stage instead of
     the law's. Allocates the scratch arrays and runs :func:`_steps`.
     """
+    _advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n,
+             external, ext_cmd, np.empty((0, 3, N_REF)), 0)
+
+
+@jit(inline="always")
+def _advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n,
+             external, ext_cmd, table, table_i0):
+    """:func:`advance`, with the reference read from ``table`` (see
+    :func:`reference_table`) when it has rows."""
     if st.counters[C_DONE]:
         return
     pm = np.empty(N_PM)
     plant_matrices(inp.coeff, pm)
     bufs = (inp.coeff.copy(), pm, np.empty(N_REF), np.empty(N_MEAS))
     _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, bufs, n,
-           external, ext_cmd)
+           external, ext_cmd, table, table_i0)
+
+
+@jit(inline="always")
+def _copy_reference(table, row, stage, ref):
+    """ref = table[row, stage]; True (the reference is in ``ref``)."""
+    for j in range(N_REF):
+        ref[j] = table[row, stage, j]
+    return True
 
 
 @jit(_nrt=False)  # no reference counting: see the module docstring
 def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, bufs, n,
-           external, ext_cmd):
-    """The RK4 loop of :func:`advance`; ``bufs`` = (coefficients, plant matrices, ref, meas)."""
+           external, ext_cmd, table, table_i0):
+    """The RK4 loop of :func:`advance`; ``bufs`` = (coefficients, plant matrices, ref, meas).
+
+    With rows in ``table`` (the run's reference at the three times of steps ``table_i0``
+    on), each stage copies its reference from there instead of evaluating it: the same
+    numbers (:func:`reference_table` evaluates the run's reference at the same t)."""
     wx, wz = st.wx, st.wz
     X, Xs, kx1, kx2, kx3, kx4 = wx[W_STATE], wx[W_STAGE], wx[W_K1], wx[W_K2], wx[W_K3], wx[W_K4]
     Z, Zs, kz1, kz2, kz3, kz4 = wz[W_STATE], wz[W_STAGE], wz[W_K1], wz[W_K2], wz[W_K3], wz[W_K4]
@@ -324,6 +346,7 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
     t_end = 0.0
     done = False
     ref_t = np.nan  # time of the reference in ``ref`` (none yet)
+    tabled = table.shape[0] > 0
     for i in range(i0, last + 1):
         # At the end of a piece (i == last < n_steps) the step's first evaluation is a probe:
         # a failure it finds ends the run here, as one piece through this step would;
@@ -337,8 +360,11 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
         held = external or (hold_every > 0 and not sample)
         if has_current:  # exact Gauss-Markov update once per step, held over its stages
             cx, cy = current_at(cur, cfg.seed, inp.run_id, i, dt, st.current)
+        same_t = t == ref_t
+        if tabled:
+            same_t = _copy_reference(table, i - table_i0, 0, ref)
         st_, cmd_s, cmd_b, app_s, app_b, ey, ep, progress = closed_loop_rhs(
-            t, t == ref_t, X, Z, held, hold_cmd, noise, command, state_rate, reference, guidance, inp,
+            t, same_t, X, Z, held, hold_cmd, noise, command, state_rate, reference, guidance, inp,
             varied, cbuf, pm, ref, meas, kx1, kz1, cx, cy, ground_v)
         if st_ != STATUS_OK:
             status, t_end, done = st_, t, True
@@ -385,7 +411,8 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
             Xs[j] = X[j] + hdt * kx1[j]
         for j in range(nz):
             Zs[j] = Z[j] + hdt * kz1[j]
-        st_ = closed_loop_rhs(t + hdt, False, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+        same_t = tabled and _copy_reference(table, i - table_i0, 1, ref)
+        st_ = closed_loop_rhs(t + hdt, same_t, Xs, Zs, held, hold_cmd, noise, command, state_rate,
                               reference, guidance, inp, varied, cbuf, pm, ref, meas, kx2, kz2, cx, cy, ground_v)[0]
         if st_ != STATUS_OK:
             status, t_end, done = st_, t + hdt, True
@@ -403,7 +430,8 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
             Xs[j] = X[j] + dt * kx3[j]
         for j in range(nz):
             Zs[j] = Z[j] + dt * kz3[j]
-        st_ = closed_loop_rhs(t + dt, False, Xs, Zs, held, hold_cmd, noise, command, state_rate,
+        same_t = tabled and _copy_reference(table, i - table_i0, 2, ref)
+        st_ = closed_loop_rhs(t + dt, same_t, Xs, Zs, held, hold_cmd, noise, command, state_rate,
                               reference, guidance, inp, varied, cbuf, pm, ref, meas, kx4, kz4, cx, cy, ground_v)[0]
         if st_ != STATUS_OK:
             status, t_end, done = st_, t + dt, True
@@ -504,15 +532,99 @@ def init_batch(inp, st, rows):
         init_state(_run_row(inp, r), _state_row(st, r))
 
 
-@jit(parallel=True)
+# Most steps a batch's shared reference table covers (3 · N_REF floats a step, 1.2 MB):
+# a longer advance_batch call is made of pieces of this many steps.
+TABLE_STEPS = 8192
+
+
+@jit
 def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, rows,
                   n, external, ext_cmd):
     """:func:`advance` for the runs ``rows`` of stacked inputs, states and outputs (leading
-    run axis), in parallel; ``external[r]``, ``ext_cmd[r]`` as ``advance``'s, per run."""
+    run axis), in parallel; ``external[r]``, ``ext_cmd[r]`` as ``advance``'s, per run.
+
+    Runs that share a reference (a campaign's usually do) and are at the same step read it
+    from one table (:func:`reference_table`) made once for all of them, instead of each
+    evaluating it at every stage (its sines were a fifth to a quarter of a run-step). Every
+    run's result stays bit for bit ``advance``'s."""
+    src, i0, shared = _shared_reference(inp, st, rows)
+    if src < 0 or shared.sum() < 2:
+        _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
+                      rows, n, external, ext_cmd, np.empty((0, 3, N_REF)), 0, shared)
+        return
+    table = np.empty((min(n, TABLE_STEPS) + 1, 3, N_REF))
+    done = 0
+    while done < n:  # a long call as pieces: bit for bit one call (see advance)
+        m = min(n - done, TABLE_STEPS)
+        i = i0 + done
+        last = min(i + m, cfg.n_steps)
+        reference_table(reference, _run_row(inp, src), cfg, i, last, table)
+        _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
+                      rows, m, external, ext_cmd, table, i, shared)
+        done += m
+        if last >= cfg.n_steps:
+            break
+
+
+@jit(parallel=True)
+def _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, rows,
+                  n, external, ext_cmd, table, table_i0, shared):
+    """:func:`advance` of each run of ``rows``, in parallel; the runs marked ``shared`` read
+    their reference from ``table``."""
+    no_table = table[:0]
     for k in prange(rows.shape[0]):
         r = rows[k]
-        advance(command, state_rate, post_step, reference, guidance, _run_row(inp, r), cfg,
-                _state_row(st, r), _out_row(out, r), n, external[r], ext_cmd[r])
+        _advance(command, state_rate, post_step, reference, guidance, _run_row(inp, r), cfg,
+                 _state_row(st, r), _out_row(out, r), n, external[r], ext_cmd[r],
+                 table if shared[k] else no_table, table_i0)
+
+
+@jit
+def reference_table(reference, inp, cfg, i0, last, table):
+    """The run's reference at the three times of each step i = i0 .. last into
+    ``table[i - i0]``: t = i dt, t + dt/2, t + dt, computed as :func:`_steps` computes them."""
+    dt = cfg.dt
+    hdt = 0.5 * dt
+    for i in range(i0, last + 1):
+        t = i * dt
+        reference(t, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces, table[i - i0, 0])
+        reference(t + hdt, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces,
+                  table[i - i0, 1])
+        reference(t + dt, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces,
+                  table[i - i0, 2])
+
+
+@jit
+def _shared_reference(inp, st, rows):
+    """(src, i0, shared): the first run of ``rows`` not done (-1: none), its step, and which
+    runs are not done, at that step, with the same reference as src, bit for bit."""
+    shared = np.zeros(rows.shape[0], np.bool_)
+    src, i0 = -1, 0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        if st.counters[r, C_DONE]:
+            continue
+        if src < 0:
+            src, i0 = r, st.counters[r, C_STEP]
+            shared[k] = True
+        else:
+            shared[k] = (st.counters[r, C_STEP] == i0
+                         and inp.npieces[r, 0] == inp.npieces[src, 0]
+                         and inp.npieces[r, 1] == inp.npieces[src, 1]
+                         and _same_bits(inp.sines[r], inp.sines[src])
+                         and _same_bits(inp.offset[r], inp.offset[src])
+                         and _same_bits(inp.breaks[r], inp.breaks[src])
+                         and _same_bits(inp.coefs[r], inp.coefs[src]))
+    return src, i0, shared
+
+
+@jit(inline="always")
+def _same_bits(a, b):
+    a, b = a.ravel().view(np.int64), b.ravel().view(np.int64)
+    for j in range(a.shape[0]):
+        if a[j] != b[j]:
+            return False
+    return True
 
 
 @jit(_nrt=False)  # borrows its caller's arrays: no reference counting of the shared rows
