@@ -121,12 +121,12 @@ def test_runs_sharing_a_reference_table_equal_simulate():
     second = dataclasses.replace(first, reference=SumOfSines.seed(1.0, 0.5, 1.3, "cos"))
     order = [first, second, first, first, second, first]
     batch = BatchSimulation(order, save_every=None, workers=2)
-    batch.advance(2 * sim.TABLE_STEPS)  # beyond one table: pieces inside the call
-    restarted = [1, 3]
-    batch.reset(restarted)
-    batch.advance(1000)
-    batch.reset([0, 2, 5])  # these three share a table, 1 and 3 run beside it
-    batch.advance(settings.n_steps)
+    batch.advance(2 * sim.TABLE_STEPS)  # longer than one table: pieces inside the call
+    batch.reset([2, 5])
+    batch.advance(5000)  # runs 2 and 5 alone, sharing a table
+    batch.reset([3, 4])  # two references at step 0, far behind runs 2 and 5
+    batch.advance(2 * sim.TABLE_STEPS)  # 2 and 5 end in the first piece, 3 and 4 need both
+    assert batch.done.all()
     got = batch.result()
     want = {id(sc): simulate(sc) for sc in (first, second)}
     assert len({want[id(first)].metrics["rms_error_y_L"],

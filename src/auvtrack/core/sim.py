@@ -554,15 +554,14 @@ def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg,
         return
     table = np.empty((min(n, TABLE_STEPS) + 1, 3, N_REF))
     done = 0
-    while done < n:  # a long call as pieces: bit for bit one call (see advance)
+    while True:  # a long call as pieces: bit for bit one call (see advance)
         m = min(n - done, TABLE_STEPS)
         i = i0 + done
-        last = min(i + m, cfg.n_steps)
-        reference_table(reference, _run_row(inp, src), cfg, i, last, table)
+        reference_table(reference, _run_row(inp, src), cfg, i, min(i + m, cfg.n_steps), table)
         _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
                       rows, m, external, ext_cmd, table, i, shared)
         done += m
-        if last >= cfg.n_steps:
+        if done >= n or _all_done(st, rows):
             break
 
 
@@ -616,6 +615,14 @@ def _shared_reference(inp, st, rows):
                          and _same_bits(inp.breaks[r], inp.breaks[src])
                          and _same_bits(inp.coefs[r], inp.coefs[src]))
     return src, i0, shared
+
+
+@jit(inline="always")
+def _all_done(st, rows):
+    for r in rows:
+        if not st.counters[r, C_DONE]:
+            return False
+    return True
 
 
 @jit(inline="always")
