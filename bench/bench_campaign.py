@@ -85,7 +85,9 @@ def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
             (f"{runs:,}-run campaign `montecarlo-adaptive` (inputs drawn, noise, series "
              "saved, NetCDF written)", f"{t_campaign:.1f} s, {r.aggregate['failures']} "
              f"failures: **{t_campaign / t_batch:.2f}x** the batch (target 1.2x; load "
-             f"average {before:.2f} before, {after:.2f} after)")]
+             f"average {before:.2f} before, {after:.2f} after)"),
+            ("campaign time beyond the batch's, per run",
+             f"{(t_campaign - t_batch) / runs * 1e6:.0f} µs")]
 
 
 def main() -> None:

@@ -454,6 +454,27 @@ def test_initial_states_at_once_equal_initial_state_run_by_run():
         laws[0].initial_states(y0, ydot0 * np.inf, psi0, r0)
 
 
+def test_design_numbers_are_computed_once_per_coefficient_set_bit_for_bit():
+    from auvtrack import controllers
+    from auvtrack.controllers import parameter_functions
+    from auvtrack.core import controllers as core_controllers
+
+    def fresh(d):
+        m = d.model_matrices()
+        return np.asarray(core_controllers.parameter_functions(*m["a"].ravel(),
+                                                               *m["b"].ravel(), d.u))
+
+    designs = [Coefficients(), Coefficients(x_G=0.0), Coefficients(x_G=-0.0),
+               Coefficients().scaled({"Y_v": 1.1}), Coefficients(rudder_unit="rad")]
+    for d in designs * 2:
+        got = parameter_functions(d)
+        np.testing.assert_array_equal(got, fresh(d))
+        assert np.signbit(got).tolist() == np.signbit(fresh(d)).tolist()
+        got[:] = 0.0  # the caller's copy
+    keys = {k[3] for k in controllers._DESIGN}
+    assert len(keys) >= 4  # -0.0 and 0.0 kept apart
+
+
 def test_a_draw_refused_by_any_piece_is_found_as_by_building_its_scenario():
     spec = from_data({"scenario": "seed-ct-dist10", "seed": 4, "uncertain": {
         "u": {"dist": "normal", "mean": 1.0, "std": 0.5},

@@ -64,7 +64,7 @@ import numpy as np
 from .config import ConfigError, check, positive
 from .core import controllers as core
 from .core import jit
-from .vehicle import Coefficients
+from .vehicle import COEFFICIENT_NAMES, Coefficients
 
 # Layouts of the compiled functions' ``meas`` and ``ref`` arrays (index = position).
 MEASUREMENT = ("x_L", "y_L", "psi_rad", "v_U", "r_rad_per_T", "ydot_U", "cos_psi", "sin_psi")
@@ -107,9 +107,35 @@ class SPRWarning(UserWarning):
 
 def _design_pack(design: Coefficients) -> list[float]:
     """[a11, a12, a21, a22, G11, G12, G21, G22, u] with G = b⁻¹/u² (see ``invert_model``)."""
-    mats = design.model_matrices()
-    g = np.linalg.inv(mats["b"]) / design.u ** 2
-    return [*mats["a"].ravel(), *g.ravel(), design.u]
+    return list(_cached(_design_model, design))
+
+
+# A law's design model is the same for every run of a campaign: its numbers are computed
+# once per distinct coefficient set (bit for bit: -0.0 is not 0.0 here), not once per run.
+DESIGN_CACHE = 256
+_DESIGN: dict = {}
+
+
+def _cached(compute, design: Coefficients) -> tuple[float, ...]:
+    key = (compute, type(design), design.rudder_unit,
+           np.array([getattr(design, n) for n in COEFFICIENT_NAMES], dtype=float).tobytes())
+    out = _DESIGN.get(key)
+    if out is None:
+        if len(_DESIGN) >= DESIGN_CACHE:
+            _DESIGN.clear()
+        out = _DESIGN[key] = compute(design)
+    return out
+
+
+def _design_model(d: Coefficients) -> tuple[float, ...]:
+    mats = d.model_matrices()
+    g = np.linalg.inv(mats["b"]) / d.u ** 2
+    return (*mats["a"].ravel(), *g.ravel(), d.u)
+
+
+def _parameters(d: Coefficients) -> tuple[float, ...]:
+    m = d.model_matrices()
+    return tuple(core.parameter_functions(*m["a"].ravel(), *m["b"].ravel(), d.u))
 
 
 def _checked_array(method, what: str):
@@ -295,8 +321,7 @@ class SlidingMode(Controller):
 
 def parameter_functions(design: Coefficients) -> np.ndarray:
     """p1..p8 of §3.3 for a model (p7 with the seed's typo corrected, see the kernel)."""
-    m = design.model_matrices()
-    return np.asarray(core.parameter_functions(*m["a"].ravel(), *m["b"].ravel(), design.u))
+    return np.array(_cached(_parameters, design))
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,10 @@ def group_key(scenario: Scenario, save_every: int) -> tuple:
 
 def _pad_stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
     """Stack arrays of equal rank, zero-padding each axis to the largest size."""
-    shape = tuple(max(sizes) for sizes in zip(*(a.shape for a in arrays)))
+    shapes = {a.shape for a in arrays}
+    if len(shapes) == 1:  # nothing to pad (the usual case): one copy
+        return np.stack(arrays).astype(arrays[0].dtype, copy=False)
+    shape = tuple(max(sizes) for sizes in zip(*shapes))
     out = np.zeros((len(arrays), *shape), dtype=arrays[0].dtype)
     for r, a in enumerate(arrays):
         out[(r, *(slice(0, n) for n in a.shape))] = a
