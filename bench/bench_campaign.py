@@ -6,7 +6,8 @@ Prints (as a Markdown table, for the README):
 * the parallel efficiency of the batch on all cores (T_1 / (n · T_n));
 * linearity of the cost in the number of runs and in the number of steps;
 * 10,000 runs of the seed's adaptive scenario (20 T, dt = 1e-3) with ``simulate_batch``,
-  and as a Monte Carlo campaign (``montecarlo-adaptive``, writing its results).
+  and as a Monte Carlo campaign (``montecarlo-adaptive``, writing its results; the batch
+  timed before and after it).
 
 Usage: python bench/bench_campaign.py [--runs 10000] [--no-campaign | --campaign-only] [--quick]
 (``--quick``: 1 T runs, batches of 10 and at most 40 runs: checks the script, measures nothing.)
@@ -61,17 +62,23 @@ def per_step_batch(sc, n: int, workers: int) -> float:
 def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
     """The ``montecarlo-adaptive`` campaign (inputs drawn and checked, sensor noise, series
     saved, NetCDF and summaries written, figure) against ``simulate_batch`` of the very
-    same runs (their scenarios built beforehand, outside the timing), in one run."""
+    same runs (their scenarios built beforehand, outside the timing), in one run. The batch
+    is timed before and after the campaign and the campaign compared with their mean: on a
+    machine shared with other work the kernel's speed drifts, and the two timings bracket it."""
     ids = np.arange(runs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the seed's adaptive gains warn about SPR
         spec = load_spec("montecarlo-adaptive", runs=runs)
         scenarios = spec.scenarios(ids)
     simulate_batch(scenarios[:4], save_every=spec.save_every, run_ids=ids[:4])  # compiled
+
+    def batch() -> float:
+        t0 = time.perf_counter()
+        simulate_batch(scenarios, save_every=spec.save_every, run_ids=ids)
+        return time.perf_counter() - t0
+
     before = os.getloadavg()[0]
-    t0 = time.perf_counter()
-    simulate_batch(scenarios, save_every=spec.save_every, run_ids=ids)
-    t_batch = time.perf_counter() - t0
+    t_before = batch()
     out = tempfile.mkdtemp(prefix="bench-campaign-")
     try:
         t0 = time.perf_counter()
@@ -79,9 +86,12 @@ def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
         t_campaign = time.perf_counter() - t0
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    t_after = batch()
     after = os.getloadavg()[0]
+    t_batch = 0.5 * (t_before + t_after)
     return [(f"the same {runs:,} runs, `simulate_batch` (series saved every 0.5 T)",
-             f"{t_batch:.1f} s"),
+             f"{t_batch:.1f} s (mean of {t_before:.1f} s before and {t_after:.1f} s after "
+             "the campaign)"),
             (f"{runs:,}-run campaign `montecarlo-adaptive` (inputs drawn, noise, series "
              "saved, NetCDF written)", f"{t_campaign:.1f} s, {r.aggregate['failures']} "
              f"failures: **{t_campaign / t_batch:.2f}x** the batch (target 1.2x; load "

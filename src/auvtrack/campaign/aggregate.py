@@ -57,7 +57,8 @@ def auc(x: np.ndarray, positive: np.ndarray) -> float:
     n1, n0 = int(positive.sum()), int((~positive).sum())
     if n1 == 0 or n0 == 0:
         return math.nan
-    u = stats.mannwhitneyu(x[positive], x[~positive], alternative="two-sided").statistic
+    u = stats.mannwhitneyu(x[positive], x[~positive], alternative="two-sided",
+                           method="asymptotic").statistic  # U alone: no exact p-value
     return float(u / (n1 * n0))
 
 
