@@ -27,7 +27,6 @@ provenance, run range, seed, campaign name.
 """
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
 import inspect
