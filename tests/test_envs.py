@@ -338,8 +338,8 @@ def test_task_draws_all_inputs_at_once_as_the_spec_draws_them(spec):
 @pytest.mark.parametrize("spec", [None, NOISY_SPEC, ALL_DISTS_SPEC])
 def test_packed_episodes_are_the_monte_carlo_packing(spec):
     """The task's packing (its plan filled directly once probed, or packing's own call by
-    call with a choice) and the episodes' blocks, gathered across refills, give
-    campaign.packing's stacked inputs bit for bit."""
+    call with a choice) and the episodes' blocks, gathered across refills and packed ahead,
+    give campaign.packing's stacked inputs bit for bit."""
     from auvtrack.campaign import packing
     from auvtrack.campaign.spec import from_data
 
@@ -351,12 +351,15 @@ def test_packed_episodes_are_the_monte_carlo_packing(spec):
     for name, a, b in zip(want._fields, want, got):
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
     episodes = T.EpisodeInputs(task, 3, block=2)
-    first = episodes.inputs([0, 1, 2], [5, 6, 7], [0, 0, 0])  # one block
-    later = episodes.inputs([2, 0], [7, 5], [1, 2])  # env 2's first block, env 0's second
-    for rows, seeds, eps in (([0, 1, 2], [5, 6, 7], [0, 0, 0]), ([2, 0], [7, 5], [1, 2])):
+    calls = [(rows, seeds, eps, episodes.inputs(rows, seeds, eps)) for rows, seeds, eps in (
+        ([0, 1, 2], [5, 6, 7], [0, 0, 0]),  # one block: episodes 0 and 1 of each
+        ([1], [6], [1]),                    # env 1 on its last packed episode
+        ([2, 0], [7, 5], [1, 2]),  # env 2's first block, env 0's second (env 1's too)
+        ([1], [6], [2]))]          # packed ahead by the previous call
+    assert episodes.start[1] == (6, 1)
+    for rows, seeds, eps, got in calls:
         ids = np.array([T.episode_run_id(s, e) for s, e in zip(seeds, eps)], dtype=np.int64)
         want, _ = packing.stacked_inputs(task.spec, ids, task.spec.draw(ids))
-        got = first if eps[0] == 0 else later
         for name, a, b in zip(want._fields, want, got):
             assert a.dtype == b.dtype and np.array_equal(a, b), name
 

@@ -265,15 +265,20 @@ class EpisodeInputs:
     When environments run out, the spec's draws of their next episodes are drawn, packed
     (``campaign.packing``: the Monte Carlo's slots, no scenario per run) and checked (the
     scenario's own checks, a finite rudder limit) in one call for all of them, kept as one
-    stacked block. A call costs ~0.3 ms, and a run ~50 µs to check and a few µs to pack:
-    an environment at its episode e gets episodes e to 2e + 1 (at most ``block``), so calls
-    become rare while no more than about half of what is packed goes unused."""
+    stacked block. A call costs a fixed ~0.3 ms (more between the engine's steps, on cold
+    caches) and a few µs a run: an environment at its episode e gets episodes e to 2e + 1
+    (at most ``block``), so calls become rare while no more than about half of what is
+    packed goes unused; and a call also packs ahead for every other environment running
+    the last episode packed for it (from that episode on), which would need a call of its
+    own at its next reset."""
 
     def __init__(self, task: Task, n: int, block: int = 32):
         self.task, self.block = task, block
         self.start = [None] * n  # (seed, first episode) of each environment's block
         self.size = [0] * n      # episodes packed for it
         self.where: list = [None] * n  # (stacked block: KernelInputs, values; its first row)
+        self.current = np.full(n, -1, np.int64)  # the episode each one runs (-1: none yet)
+        self.last = np.full(n, -1, np.int64)     # the last episode packed for it
 
     def inputs(self, rows, seeds, episodes) -> KernelInputs:
         """The stacked inputs of episode ``episodes[k]`` of seed ``seeds[k]`` for each
@@ -282,8 +287,12 @@ class EpisodeInputs:
                  if self.start[i] is None or self.start[i][0] != s
                  or not 0 <= e - self.start[i][1] < self.size[i]]
         if stale:
-            self._refill([rows[k] for k in stale], [seeds[k] for k in stale],
-                         [episodes[k] for k in stale])
+            due = np.flatnonzero((self.current == self.last) & (self.current >= 0))
+            due = sorted(set(due.tolist()) - set(rows))
+            self._refill([rows[k] for k in stale] + due,
+                         [seeds[k] for k in stale] + [self.start[i][0] for i in due],
+                         [episodes[k] for k in stale] + self.current[due].tolist())
+        self.current[rows] = episodes
         blocks: dict[int, tuple] = {}  # id → (block, positions, its rows)
         for k, (i, e) in enumerate(zip(rows, episodes)):
             (packed, _), first = self.where[i]
@@ -323,6 +332,7 @@ class EpisodeInputs:
         first = 0
         for i, s, e, m in zip(rows, seeds, episodes, sizes):
             self.start[i], self.size[i], self.where[i] = (s, e), m, (block, first)
+            self.last[i] = e + m - 1
             first += m
 
 
