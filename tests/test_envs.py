@@ -394,3 +394,24 @@ def test_observation_and_cost_are_their_numpy_formulas_to_the_bit():
         want = 0.05 * np.nan_to_num(cost, nan=0.0)
         assert np.isnan(cost).any()
         assert T.step_cost(state, ref, act, w, 0.05, bounds).tobytes() == want.tobytes()
+
+
+def test_episodes_of_blocks_padded_differently_are_padded_as_packing_pads():
+    """A choice between a bow and a both-rudders disturbance: seed 2's first episodes
+    draw one disturbance row, seed 1's two; their rows, gathered together, are zero-padded
+    as the Monte Carlo's packing pads them."""
+    from auvtrack.campaign import packing
+    from auvtrack.campaign.spec import from_data
+
+    spec = {"scenario": "seed-ct-dist10", "seed": 9,
+            "set": ["rudders.limit_deg=30", "settings.t_final=2"],
+            "uncertain": {"disturbance.channel": {"dist": "choice", "values": ["bow", "both"]}}}
+    task = T.load_task(spec=from_data(spec, "x"))
+    episodes = T.EpisodeInputs(task, 2, block=2)
+    assert episodes.inputs([0], [2], [0]).dist.shape[1] == 1
+    assert episodes.inputs([1], [1], [0]).dist.shape[1] == 2
+    got = episodes.inputs([1, 0], [1, 2], [1, 1])
+    ids = np.array([T.episode_run_id(1, 1), T.episode_run_id(2, 1)], dtype=np.int64)
+    want, _ = packing.stacked_inputs(task.spec, ids, task.spec.draw(ids))
+    for name, a, b in zip(want._fields, want, got):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name

@@ -162,8 +162,9 @@ class _Group:
     def fits(self, inputs: KernelInputs) -> bool:
         """Stacked ``inputs`` (arrays with a leading run axis) fit this group's padded arrays
         (a reset can write them in place)."""
-        return all(new.ndim == have.ndim
-                   and all(a <= b for a, b in zip(new.shape[1:], have.shape[1:]))
+        return all(new.shape[1:] == have.shape[1:] or (
+                   new.ndim == have.ndim
+                   and all(a <= b for a, b in zip(new.shape[1:], have.shape[1:])))
                    for new, have in zip(inputs, self.inputs))
 
     def write(self, rows: np.ndarray, inputs: KernelInputs) -> None:
@@ -302,8 +303,8 @@ class BatchSimulation:
 
     def _keep_inputs(self, indices, inputs: KernelInputs) -> None:
         """Each run's own (padded) row of stacked ``inputs``, which regrouping stacks again."""
-        for j, i in enumerate(indices):
-            self._inputs[i] = KernelInputs(*(a[j] for a in inputs))
+        for i, row in zip(indices, zip(*inputs)):
+            self._inputs[i] = KernelInputs._make(row)
 
     def _restart(self, indices) -> None:
         where = np.array([self._where[i] for i in indices]).reshape(-1, 2)

@@ -259,6 +259,32 @@ class Draws:
         return values
 
 
+class PackedBlock:
+    """One refill's episodes: their drawn values, and their stacked kernel inputs kept as
+    one (runs, width) array a dtype, the fields side by side, so the rows a reset needs
+    are gathered in one operation a dtype (and block), not one a field."""
+
+    def __init__(self, inputs: KernelInputs, values: dict[str, np.ndarray]):
+        self.values = values
+        self.layout = tuple((a.dtype, a.shape[1:]) for a in inputs)
+        dtypes = sorted({a.dtype for a in inputs}, key=str)
+        m = inputs.run_id.shape[0]
+        widths = [math.prod(a.shape[1:]) for a in inputs]
+        self.flat = [np.concatenate([a.reshape(m, w) for a, w in zip(inputs, widths)
+                                     if a.dtype == d], axis=1) for d in dtypes]
+        self._slices, used = [], [0] * len(dtypes)
+        for a, w in zip(inputs, widths):
+            d = dtypes.index(a.dtype)
+            self._slices.append((d, slice(used[d], used[d] + w), a.shape[1:]))
+            used[d] += w
+
+    def unpack(self, flat: list[np.ndarray]) -> KernelInputs:
+        """The stacked inputs of rows gathered from each of ``flat`` (views of them)."""
+        m = flat[0].shape[0]
+        return KernelInputs(*(flat[d][:, cols].reshape((m, *shape))
+                              for d, cols, shape in self._slices))
+
+
 class EpisodeInputs:
     """The kernel inputs of each environment's next episodes, packed ahead.
 
@@ -276,7 +302,7 @@ class EpisodeInputs:
         self.task, self.block = task, block
         self.start = [None] * n  # (seed, first episode) of each environment's block
         self.size = [0] * n      # episodes packed for it
-        self.where: list = [None] * n  # (stacked block: KernelInputs, values; its first row)
+        self.where: list = [None] * n  # (its PackedBlock, its first row there)
         self.current = np.full(n, -1, np.int64)  # the episode each one runs (-1: none yet)
         self.last = np.full(n, -1, np.int64)     # the last episode packed for it
 
@@ -295,20 +321,29 @@ class EpisodeInputs:
         self.current[rows] = episodes
         blocks: dict[int, tuple] = {}  # id → (block, positions, its rows)
         for k, (i, e) in enumerate(zip(rows, episodes)):
-            (packed, _), first = self.where[i]
-            entry = blocks.setdefault(id(packed), (packed, [], []))
+            block, first = self.where[i]
+            entry = blocks.setdefault(id(block), (block, [], []))
             entry[1].append(k)
             entry[2].append(first + e - self.start[i][1])
-        if len(blocks) == 1:
-            packed, _, at = next(iter(blocks.values()))
-            return KernelInputs(*(a[at] for a in packed))
-        parts = list(blocks.values())
-        fields = []
+        parts = [(block, np.array(pos), np.array(at)) for block, pos, at in blocks.values()]
+        head = parts[0][0]
+        if len(parts) == 1:
+            return head.unpack([f[parts[0][2]] for f in head.flat])
+        if all(p[0].layout == head.layout for p in parts):  # one gather a block and dtype
+            order = np.concatenate([pos for _, pos, _ in parts])
+            flat = []
+            for d in range(len(head.flat)):
+                got = np.concatenate([block.flat[d][at] for block, _, at in parts])
+                flat.append(np.empty_like(got))
+                flat[-1][order] = got
+            return head.unpack(flat)
+        fields = []  # blocks padded differently: field by field, zero-padded
+        whole = [p[0].unpack(p[0].flat) for p in parts]
         for f in range(len(KernelInputs._fields)):
-            arrays = [p[0][f] for p in parts]
+            arrays = [w[f] for w in whole]
             shape = tuple(max(s) for s in zip(*(a.shape[1:] for a in arrays)))
             out = np.zeros((len(rows), *shape), dtype=arrays[0].dtype)
-            for a, (_, pos, at) in zip(arrays, parts):  # zero-padded as stack_inputs pads
+            for a, (_, pos, at) in zip(arrays, parts):  # as stack_inputs pads
                 out[(pos, *(slice(0, m) for m in a.shape[1:]))] = a[at]
             fields.append(out)
         return KernelInputs(*fields)
@@ -318,17 +353,17 @@ class EpisodeInputs:
         before its first episode, the task's base)."""
         if self.start[i] is None:
             return self.task.base
-        (_, values), first = self.where[i]
+        block, first = self.where[i]
         j = first + episode - self.start[i][1]
         return self.task.scenario(episode_run_id(seed, episode),
-                                  {key: v[j] for key, v in values.items()})
+                                  {key: v[j] for key, v in block.values.items()})
 
     def _refill(self, rows, seeds, episodes) -> None:
         sizes = [min(self.block, e + 2) for e in episodes]
         ids = np.array([episode_run_id(s, e + j) for s, e, m in zip(seeds, episodes, sizes)
                         for j in range(m)], dtype=np.int64)
         values = self.task.draw(ids)
-        block = (self.task.inputs(ids, values), values)
+        block = PackedBlock(self.task.inputs(ids, values), values)
         first = 0
         for i, s, e, m in zip(rows, seeds, episodes, sizes):
             self.start[i], self.size[i], self.where[i] = (s, e), m, (block, first)
