@@ -170,7 +170,7 @@ def _on_dask(spec: CampaignSpec, todo, client, task_threads, on_chunk: Callable)
                                  key=f"auvtrack-{spec.hash}-{start}-{stop}", pure=False)
                    for start, stop in todo]
         ranges = {f.key: r for f, r in zip(futures, todo)}
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             start, stop = ranges[fut.key]
             on_chunk(start, stop, fut.result())
             fut.release()
