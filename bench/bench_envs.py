@@ -8,8 +8,9 @@ they do): environment steps per second of TrackingVectorEnv, of gymnasium's Sync
 over N TrackingEnv, and of the bare batch engine doing the same integration
 (BatchSimulation.advance with the same held commands, ended runs restarted in place), so the
 environment layer's cost is t_env / t_kernel - 1. The vector environment and the bare engine
-run side by side, timed in alternating pieces of about 0.05 s each, so a burst of load on a
-shared machine weighs on both alike; the load average is printed beside each figure.
+run side by side, timed in alternating pieces of a few tens of milliseconds, so a burst of
+load on a shared machine weighs on both alike; the load average is printed beside each
+figure.
 """
 from __future__ import annotations
 

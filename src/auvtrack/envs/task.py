@@ -291,8 +291,8 @@ class EpisodeInputs:
     When environments run out, the spec's draws of their next episodes are drawn, packed
     (``campaign.packing``: the Monte Carlo's slots, no scenario per run) and checked (the
     scenario's own checks, a finite rudder limit) in one call for all of them, kept as one
-    stacked block. A call costs a fixed ~0.3 ms (more between the engine's steps, on cold
-    caches) and a few µs a run: an environment at its episode e gets episodes e to 2e + 1
+    stacked block. A call costs about 1.5 ms and 50 µs a run (measured on a loaded
+    machine, mostly the checks): an environment at its episode e gets episodes e to 2e + 1
     (at most ``block``), so calls become rare while no more than about half of what is
     packed goes unused; and a call also packs ahead for every other environment running
     the last episode packed for it (from that episode on), which would need a call of its
