@@ -145,3 +145,13 @@ def test_no_fast_math_and_no_vector_math_library():
                          check=True, env={k: v for k, v in os.environ.items()
                                           if k != "NUMBA_DISABLE_INTEL_SVML"}).stdout.split()
     assert out == ["1", "False"]
+
+
+def test_thread_count_is_set_for_the_call_and_restored():
+    import numba
+    from auvtrack.campaign.batch import numba_threads
+    before = numba.get_num_threads()
+    for workers in (1, before, None):
+        with numba_threads(workers) as n:
+            assert numba.get_num_threads() == n == (workers or numba.config.NUMBA_NUM_THREADS)
+        assert numba.get_num_threads() == before

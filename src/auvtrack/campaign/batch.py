@@ -101,11 +101,13 @@ def numba_threads(workers: int | None):
     """Run the parallel kernel on ``workers`` threads (None: all); restores the setting."""
     n = thread_count(workers)
     old = numba.get_num_threads()
-    numba.set_num_threads(n)
+    if n != old:  # setting it costs a few µs: a stepped environment enters here every step
+        numba.set_num_threads(n)
     try:
         yield n
     finally:
-        numba.set_num_threads(old)
+        if n != old:
+            numba.set_num_threads(old)
 
 
 def compiled(kernel, *args):
