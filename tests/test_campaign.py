@@ -193,6 +193,23 @@ def test_paths_set_values_through_aliases_and_reject_bad_ones():
             paths.apply(base, dict([bad]))
 
 
+def test_the_draw_stream_is_the_one_recorded_campaigns_were_made_with():
+    """Values of the counter-based uniforms as they were first computed (a change of the
+    stream would change every stored campaign's inputs); the table of many quantities at
+    once gives each quantity's own row."""
+    from auvtrack.campaign.distributions import uniform_table
+    runs = np.array([0, 1, 2 ** 40 + 3, 2 ** 63 - 1], dtype=np.int64)
+    want = [float.fromhex(h) for h in ("0x1.b478fb7fb35d3p-2", "0x1.bc57f66eeb274p-1",
+                                      "0x1.3d0de39fa8d52p-1", "0x1.bc6bad59b33eap-3")]
+    assert uniforms(3, "u", runs).tolist() == want
+    assert uniforms(9, "initial.y", np.array([5]), draw=2).tolist() == \
+        [float.fromhex("0x1.1ec9474541ac4p-1")]
+    table = uniform_table(3, ("v", "u", "initial.y"), runs)
+    assert table.shape == (3, 4) and table[1].tolist() == want
+    for row, key in zip(table, ("v", "u", "initial.y")):
+        assert row.tobytes() == uniforms(3, key, runs).tobytes()
+
+
 def test_draws_depend_only_on_seed_key_and_run():
     u = uniforms(3, "u", np.arange(1000))
     np.testing.assert_array_equal(u[100:110], uniforms(3, "u", np.arange(100, 110)))

@@ -323,13 +323,17 @@ ALL_DISTS_SPEC = {
 
 
 @pytest.mark.parametrize("spec", [None, ALL_DISTS_SPEC])
-def test_task_draws_all_inputs_at_once_as_the_spec_draws_them(spec):
-    """One pass over all inputs gives spec.draw's numbers to the last bit."""
+def test_task_draws_all_inputs_at_once_as_each_input_draws_alone(spec):
+    """The task's draws (all inputs in one pass of ``uniform_table``) are each input's own
+    ``uniforms`` sampled by its distribution, to the last bit."""
+    from auvtrack.campaign.distributions import uniforms
     from auvtrack.campaign.spec import from_data
 
     task = T.load_task(spec=None if spec is None else from_data(spec, "all"))
     runs = np.array([0, 1, 7, 2 ** 40 + 3, 2 ** 63 - 1], dtype=np.int64)
-    want, got = task.spec.draw(runs), task.draw(runs)
+    want = {u.key: u.dist.sample(uniforms(task.spec.seed, u.key, runs))
+            for u in task.spec.uncertain}
+    got = task.draw(runs)
     assert list(got) == list(want)
     for key in want:
         assert got[key].dtype == want[key].dtype and got[key].tobytes() == want[key].tobytes()

@@ -39,10 +39,15 @@ def _mix(z: np.ndarray) -> np.ndarray:
 
 def uniforms(seed: int, key: str, runs: np.ndarray, draw: int = 0) -> np.ndarray:
     """Uniform numbers in (0, 1), one per run, for draw ``draw`` of quantity ``key``."""
+    return uniform_table(seed, (key,), runs, draw)[0]
+
+
+def uniform_table(seed: int, keys, runs: np.ndarray, draw: int = 0) -> np.ndarray:
+    """(len(keys), runs) :func:`uniforms` of every quantity of ``keys`` in one pass."""
     with np.errstate(over="ignore"):
-        k = np.uint64(zlib.crc32(key.encode()))
-        z = _mix(np.full(1, np.uint64(seed), np.uint64) * _GOLDEN + k)
-        z = _mix(z ^ (np.asarray(runs, np.uint64) * _M1))
+        k = np.array([zlib.crc32(key.encode()) for key in keys], np.uint64)[:, None]
+        z = _mix(np.full((1, 1), np.uint64(seed), np.uint64) * _GOLDEN + k)
+        z = _mix(z ^ (np.asarray(runs, np.uint64).reshape(1, -1) * _M1))
         z = _mix(z + np.uint64(2 * draw + 1))
     return ((z >> np.uint64(11)).astype(np.float64) + 0.5) / 9007199254740992.0
 

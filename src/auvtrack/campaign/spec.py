@@ -126,8 +126,8 @@ class CampaignSpec:
     def draw(self, runs: np.ndarray) -> dict[str, np.ndarray]:
         """Each input's values for the given run indices (choice: the value's index)."""
         runs = np.asarray(runs, dtype=np.int64)
-        return {u.key: u.dist.sample(distributions.uniforms(self.seed, u.key, runs))
-                for u in self.uncertain}
+        table = distributions.uniform_table(self.seed, [u.key for u in self.uncertain], runs)
+        return {u.key: u.dist.sample(row) for u, row in zip(self.uncertain, table)}
 
     def scenario(self, run: int, values: dict[str, Any]) -> Scenario:
         """The base scenario with run ``run``'s drawn inputs."""

@@ -14,19 +14,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import zlib
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
 import numpy as np
 
-from scipy.special import ndtr, ndtri
-
-from ..campaign import distributions, packing
+from ..campaign import packing
 from ..campaign.batch import stack_inputs
 from ..campaign.spec import CampaignSpec, load_spec
-from ..core import jit, rng
+from ..core import jit
 from ..core import sim as core
 from ..config import ConfigError, check
 from ..scenarios import load_scenario
@@ -148,16 +145,11 @@ class Task:
         return s.max_error_y, math.radians(s.max_error_psi_deg)
 
     def draw(self, run_ids) -> dict[str, np.ndarray]:
-        """The spec's draws for runs ``run_ids`` (none without a spec): ``spec.draw``'s
-        numbers to the last bit, every input at once (:class:`Draws`). Every draw is
+        """The spec's draws for runs ``run_ids`` (none without a spec). Every draw is
         elementwise in the run index: runs drawn together equal runs drawn one by one."""
         if self.spec is None:
             return {}
-        return self._draws(np.asarray(run_ids, dtype=np.int64))
-
-    @functools.cached_property
-    def _draws(self) -> Draws:
-        return Draws(self.spec)
+        return self.spec.draw(np.asarray(run_ids, dtype=np.int64))
 
     @functools.cached_property
     def _plan(self) -> packing.Plan | None:
@@ -213,50 +205,6 @@ class Task:
         values = self.draw(run_ids)
         return [self.scenario(r, {k: v[i] for k, v in values.items()})
                 for i, r in enumerate(run_ids)]
-
-
-class Draws:
-    """``spec.draw`` for every input at once: the counter-based uniforms of
-    ``campaign.distributions.uniforms`` for all keys in one pass of integer arithmetic (the
-    same bits), normal and uniform inputs sampled from arrays of their parameters (the same
-    operations, elementwise), any other distribution by its own ``sample``: a few tens of
-    µs a call instead of ~25 µs per input."""
-
-    def __init__(self, spec: CampaignSpec):
-        self.keys = [u.key for u in spec.uncertain]
-        crc = np.array([zlib.crc32(k.encode()) for k in self.keys], np.uint64)
-        with np.errstate(over="ignore"):
-            self._z0 = rng.mix64(np.full(len(crc), np.uint64(spec.seed)) * rng.GOLDEN + crc)[:, None]
-        dists = [u.dist for u in spec.uncertain]
-        self._normal = [k for k, d in enumerate(dists)
-                        if isinstance(d, distributions.Normal) and d.std != 0.0]
-        normal = [dists[k] for k in self._normal]
-        col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731
-        self._mean, self._std = col([d.mean for d in normal]), col([d.std for d in normal])
-        lo, hi = zip(*((d.low, d.high) for d in normal)) if normal else ((), ())
-        self._a = col(ndtr((np.array(lo) - self._mean[:, 0]) / self._std[:, 0]))
-        self._b = col(ndtr((np.array(hi) - self._mean[:, 0]) / self._std[:, 0]))
-        self._uniform = [k for k, d in enumerate(dists) if isinstance(d, distributions.Uniform)]
-        self._low = col([dists[k].low for k in self._uniform])
-        self._high = col([dists[k].high for k in self._uniform])
-        done = set(self._normal) | set(self._uniform)
-        self._other = [(k, d) for k, d in enumerate(dists) if k not in done]
-
-    def __call__(self, runs: np.ndarray) -> dict[str, np.ndarray]:
-        with np.errstate(over="ignore"):
-            z = rng.mix64(self._z0 ^ (np.asarray(runs, np.uint64) * rng.MIX1))
-            z = rng.mix64(z + np.uint64(1))  # draw 0
-        u = ((z >> np.uint64(11)).astype(np.float64) + 0.5) / 9007199254740992.0
-        out = np.empty_like(u)
-        if self._normal:
-            a, b = self._a, self._b
-            out[self._normal] = self._mean + self._std * ndtri(a + u[self._normal] * (b - a))
-        if self._uniform:
-            out[self._uniform] = self._low + (self._high - self._low) * u[self._uniform]
-        values = dict(zip(self.keys, out))
-        for k, d in self._other:
-            values[self.keys[k]] = d.sample(u[k].copy())
-        return values
 
 
 class PackedBlock:
