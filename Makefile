@@ -7,15 +7,16 @@ PY      = $(VENV)/bin/python
 
 .PHONY: demo test test-all bench clean
 
-# the reproduction needs the package and CasADi (its NMPC part) only; the tests need every extra
+# the reproduction needs the package and CasADi (its NMPC part) only; the tests need every extra.
+# --no-compile: modules are byte-compiled when first imported, not all at install (half its time)
 $(VENV)/.installed-demo: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e '.[nmpc]'
+	$(PY) -m pip install -q --no-compile -e '.[nmpc]'
 	touch $@
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e '.[test,bench,nmpc,envs,video]'
+	$(PY) -m pip install -q --no-compile -e '.[test,bench,nmpc,envs,video]'
 	touch $@ $(VENV)/.installed-demo
 
 demo: $(VENV)/.installed-demo

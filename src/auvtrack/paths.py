@@ -164,7 +164,7 @@ class Path(Reference):
     lookahead: float = 4.0
     integral_gain: float = 0.25
 
-    kernel = staticmethod(core_reference.sines_reference)
+    kernel = staticmethod(core_reference.reference_at)
 
     def __post_init__(self):
         check(bool(self.waypoints) != (self.pattern is not None),

@@ -79,7 +79,7 @@ class SumOfSines(Reference):
     y_offset: float = 0.0
     psi_offset_deg: float = 0.0
 
-    kernel = staticmethod(core.sines_reference)
+    kernel = staticmethod(core.reference_at)
 
     def __post_init__(self):
         check(len(self.y) <= MAX_SINES and len(self.psi) <= MAX_SINES,
@@ -114,7 +114,7 @@ class Waypoints(Reference):
     y: tuple[float, ...] = (0.0, 0.0)
     psi_deg: tuple[float, ...] = (0.0, 0.0)
 
-    kernel = staticmethod(core.spline_reference)
+    kernel = staticmethod(core.reference_at)
 
     def __post_init__(self):
         n = len(self.t)
@@ -255,10 +255,7 @@ class ShapedReference(Reference):
               "time_scale must be a finite number >= 1")
         check(self.join_T >= 0.0 and math.isfinite(self.join_T), "join_T must be >= 0")
 
-    @property
-    def kernel(self):
-        return core.spline_reference if int(self._packed[4].max()) > 0 \
-            else core.sines_reference
+    kernel = staticmethod(core.reference_at)
 
     def pack(self):
         packed = self.base.pack()

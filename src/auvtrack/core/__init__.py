@@ -28,14 +28,28 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
   miss, not an error. Fallback: no disk cache (correct, recompiles in each process);
 - no reference counting in the inner loop (``_nrt=False``, see ``sim``). Fallback: with
   reference counting (correct, slower).
+
+Saves to the disk cache are locked (``fcntl.flock`` on a file in the cache directory) and
+write an entry's code before the index that names it, so that several processes may compile
+kernels into one cache at once (``auvtrack.precompile``): numba alone reads the index, picks
+the next free data-file name and writes the index, then the code, so two processes could
+give two kernels one file, or a reader could load a file before it is written.
+:func:`cache_shared` says whether this holds here (POSIX, and numba with the stamp feature).
 """
+import contextlib
 import functools
 import hashlib
+import itertools
 import os
 import sys
 import types
 import warnings
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: saves stay numba's own (one process per cache at a time)
+    fcntl = None
 
 # Must precede numba's first import (it decides on SVML then); see _check_svml otherwise.
 os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
@@ -175,6 +189,8 @@ def _features() -> dict:
                 and index_file is not None and hasattr(index_file, "_load_index")
                 and "_source_stamp" in index_file._load_index.__code__.co_names)
     nrt_ok = hasattr(options.DefaultOptions, "_nrt")
+    stamp_ok = stamp_ok and all(hasattr(index_file, a) for a in (
+        "_save_data", "_save_index", "_data_name", "save"))
     found = {"uuid": uuid_ok, "stamp": stamp_ok, "nrt": nrt_ok}
     for key, what in (("uuid", "settable dispatcher identities (the compile cache of kernels "
                                "taking law functions is per process)"),
@@ -204,8 +220,43 @@ def _package_cache(source_hash):
                     return {}
 
             cache_file._load_index = load_index
+            if fcntl is not None:
+                cache_file.save = functools.partial(_locked_save, cache_file)
 
     return PackageCache
+
+
+CACHE_LOCK_NAME = "auvtrack-cache.lock"
+
+
+def cache_shared() -> bool:
+    """Whether processes may compile into one disk cache at once (see the module docstring)."""
+    return fcntl is not None and not numba.config.DISABLE_JIT and _features()["stamp"]
+
+
+@contextlib.contextmanager
+def _cache_lock(directory):
+    with open(os.path.join(directory, CACHE_LOCK_NAME), "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _locked_save(cache_file, key, data):
+    """numba's ``IndexDataCacheFile.save``, safe beside other processes saving to the same
+    cache: under the lock, the index is read afresh, the code is written, then the index."""
+    with _cache_lock(cache_file._cache_path):
+        overloads = cache_file._load_index()
+        name = overloads.get(key)
+        if name is None:
+            used = set(overloads.values())
+            name = next(n for n in map(cache_file._data_name, itertools.count(1))
+                        if n not in used)
+        cache_file._save_data(name, data)
+        overloads[key] = name
+        cache_file._save_index(overloads)
 
 
 def stable_identity(dispatcher) -> bool:

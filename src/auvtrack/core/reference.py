@@ -55,19 +55,11 @@ def _sines_eval(t, sines, ch, q, dq, ddq):
 
 
 @jit(inline="always")
-def sines_reference(t, sines, offset, breaks, coefs, npieces, out):
-    """Fill ``out`` with [y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d]: offsets plus sums of sines only."""
-    for ch in range(2):
-        q, dq, ddq = _sines_eval(t, sines, ch, offset[ch], 0.0, 0.0)
-        out[3 * ch] = q
-        out[3 * ch + 1] = dq
-        out[3 * ch + 2] = ddq
-
-
-@jit(inline="always")
-def spline_reference(t, sines, offset, breaks, coefs, npieces, out):
-    """As :func:`sines_reference`, plus the piecewise polynomials (a separate kernel so
-    that the common sinusoidal case stays small enough to inline)."""
+def reference_at(t, sines, offset, breaks, coefs, npieces, out):
+    """Fill ``out`` with [y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d]: offsets, piecewise polynomials
+    (channels with ``npieces`` > 0) and sums of sines. The one kernel of every built-in
+    reference, so that each law compiles once whatever its reference (a sines-only
+    twin cost a second ~18 s compile of the RK4 loop for 1-2 % of a run-step)."""
     for ch in range(2):
         q, dq, ddq = 0.0, 0.0, 0.0
         if npieces[ch] > 0:

@@ -22,6 +22,14 @@ PARTS = {"table1": "table1_report", "table2": "table2_report",
          "beyond": "beyond_report"}
 REPORT_FILES = ("report.html", "report.md")
 
+# The built-in scenarios whose laws each part runs: their kernels are compiled first, on
+# two cores (auvtrack.precompile). A law missing here still compiles when a run needs it.
+_SEED_LAWS = ("seed-ct", "seed-sliding", "seed-adaptive")
+PART_LAWS = {"table1": ("seed-ct",), "table2": ("seed-ct",), "saturation": ("seed-ct",),
+             "figures": _SEED_LAWS, "comparison": _SEED_LAWS,
+             "baselines": _SEED_LAWS + ("baseline-lqr", "baseline-pid"),
+             "beyond": _SEED_LAWS}
+
 
 def owned_by_a_reproduction(folder: Path):
     """name -> whether a file of that name in ``folder`` belongs to a previous reproduction
@@ -35,12 +43,24 @@ def run_part(name: str, options, progress: Progress):
     return module.run(getattr(options, name), progress)
 
 
+def compile_kernels(parts, progress: Progress = QUIET) -> None:
+    """Compile (or load from the disk cache) the kernels of the laws ``parts`` run."""
+    from ..precompile import precompile
+    from .runs import builtin
+
+    names = dict.fromkeys(n for p in parts for n in PART_LAWS[p])
+    progress.begin("kernels")
+    n = precompile([builtin(name) for name in names])
+    progress.end(f"{n} law kernels compiled or loaded from the disk cache")
+
+
 def compute(options, only=None, progress: Progress = QUIET) -> list:
-    """The model section, then each selected part in report order."""
+    """The kernels, the model section, then each selected part in report order."""
     from .model_report import section
 
-    return [section()] + [run_part(n, options, progress) for n in PARTS
-                          if only is None or n in only]
+    parts = [n for n in PARTS if only is None or n in only]
+    compile_kernels(parts, progress)
+    return [section()] + [run_part(n, options, progress) for n in parts]
 
 
 def intro(sections, elapsed_s: float) -> tuple:
