@@ -7,6 +7,8 @@ The compiled RK4 loop is specialised on a scenario's law, reference and guidance
 process, started only when a kernel turns out not to be in the cache. Both save to the same
 cache (safe: ``auvtrack.core.cache_shared``), so the runs that follow load what either
 compiled. Results do not depend on it: the same kernels, compiled by another process.
+While the helper finishes, this process compiles ``Simulation.measurement`` (what a
+sampled plain-Python law or the NMPC baseline reads), shared by every law.
 
 The helper is a fresh interpreter (``python -c``), not a ``multiprocessing`` child, which
 would import the caller's ``__main__`` again; the two processes take the next combination
@@ -130,6 +132,8 @@ def precompile(scenarios) -> int:
         try:
             with event.install_listener("numba:compile", listener):
                 _work(todo, lambda: _take(counter))
+            if any(proc.poll() is None for proc in helpers):  # idle until it ends: meanwhile
+                Simulation(todo[0], save_every=0).measurement()  # (held laws and NMPC read it)
             for proc in helpers:
                 while proc.poll() is None:
                     threading.Event().wait(POLL_S)
