@@ -42,6 +42,29 @@ def test_plant_at_a_different_speed_scales_as_u_and_u_squared():
     np.testing.assert_allclose(np.asarray(lin.B)[3:], 2.25 * m["b"], atol=1e-12)
 
 
+def test_plant_in_a_constant_current_drifts_with_it_at_rest():
+    """Rudders at zero from rest: v and r stay zero (no load acts), and the vehicle moves at
+    (u + cx, cy) over ground, the closed form of Eqs. (23)-(25) with the current added."""
+    from auvtrack.currents import Current
+    cur = Current(speed_U=0.2, direction_deg=45.0)
+    cx, cy = cur.velocity_U()
+    t = np.linspace(0.0, 10.0, 101)
+    out = control.input_output_response(
+        plant_system(current=cur), t, 0, X0=np.zeros(5), solve_ivp_method="DOP853",
+        solve_ivp_kwargs={"rtol": 1e-12, "atol": 1e-12})
+    x = np.asarray(out.states)
+    np.testing.assert_allclose(x[0], (Coefficients().u + cx) * t, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(x[1], cy * t, rtol=0, atol=1e-10)
+    assert np.all(x[2:] == 0.0)
+    assert cx == pytest.approx(0.2 * np.cos(np.pi / 4)) and cy == pytest.approx(cx)
+
+
+def test_plant_refuses_a_random_current():
+    from auvtrack.currents import Current
+    with pytest.raises(ValueError, match="plant_system: a Gauss-Markov current"):
+        plant_system(current=Current(speed_U=0.2, speed_std_U=0.05))
+
+
 def _against_simulate(sc, tol=1e-6):
     res = simulate(sc)
     sys = closed_loop_system(sc)

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..core import sim as ksim
 from ..core import vehicle as kv
+from ..currents import Current
 from ..vehicle import Coefficients, Vehicle
 
 PLANT_STATES = ("x_L", "y_L", "psi_rad", "v_U", "r_rad_per_T")
@@ -62,18 +63,32 @@ class _Plant:
         return ds, ydd, psidd, u
 
 
-def plant_system(vehicle: Vehicle | Coefficients | None = None, name: str = "auv"):
+def _constant_current(who: str, current: Current) -> tuple[float, float]:
+    """(cx, cy) over ground (U) of a constant current; ValueError for a random one."""
+    if current.varying:
+        raise ValueError(f"{who}: a Gauss-Markov current (current.speed_std_U or "
+                         "direction_std_deg > 0) is random; bridge a constant current only")
+    return current.velocity_U()
+
+
+def plant_system(vehicle: Vehicle | Coefficients | None = None, name: str = "auv",
+                 current: Current | None = None):
     """The truth plant as a ``control.NonlinearIOSystem``: inputs ``delta_s_deg``,
-    ``delta_b_deg``; states and outputs ``x_L, y_L, psi_rad, v_U, r_rad_per_T``."""
+    ``delta_b_deg``; states and outputs ``x_L, y_L, psi_rad, v_U, r_rad_per_T``. With a
+    constant ``current`` the kinematics (Eqs. 23-25) are over ground and v is the sway
+    velocity through the water, as ``simulate`` has it; a Gauss-Markov current is random and
+    refused (ValueError)."""
     control = _control()
     if vehicle is None:
         vehicle = Vehicle()
     elif isinstance(vehicle, Coefficients):
         vehicle = Vehicle(coefficients=vehicle)
+    cx, cy = _constant_current("plant_system", current or Current())
     plant = _Plant(vehicle)
 
     def update(t, x, u, params):
-        return plant.rates(t, np.asarray(x, float), float(u[0]), float(u[1]))[0]
+        return plant.rates(t, np.asarray(x, float), float(u[0]), float(u[1]), 0.0, 0.0,
+                           cx, cy)[0]
 
     return control.nlsys(update, lambda t, x, u, params: np.asarray(x, float), name=name,
                          inputs=list(RUDDER_INPUTS), states=list(PLANT_STATES),
@@ -99,9 +114,6 @@ def closed_loop_system(scenario, name: str | None = None):
     if any(scenario.noise.std()):
         raise ValueError("closed_loop_system: sensor noise has no continuous-time model; "
                          "set the [noise] levels to 0")
-    if scenario.current.varying:
-        raise ValueError("closed_loop_system: a Gauss-Markov current (current.speed_std_U or "
-                         "direction_std_deg > 0) is random; bridge a constant current only")
     if scenario.settings.control_period > 0:
         raise ValueError("closed_loop_system: a sampled law (settings.control_period > 0) is "
                          "no continuous-time system; set control_period = 0")
@@ -119,7 +131,7 @@ def closed_loop_system(scenario, name: str | None = None):
     meas = np.empty(8)
     dcs = np.empty(ncs)
     ref_args = (k.sines, k.offset, k.breaks, k.coefs, k.npieces)
-    cx, cy = scenario.current.velocity_U()
+    cx, cy = _constant_current("closed_loop_system", scenario.current)
     ground_v = scenario.current.velocity == "ground"
     no_noise = np.zeros(ksim.N_PLANT + 1)
 
