@@ -33,7 +33,9 @@ from .core import cache_shared
 from .simulate import Scenario, Simulation
 
 POLL_S = 0.2  # how often the parent checks for Ctrl-C, and the helper for its parent
-_HELPER = "from auvtrack.precompile import _helper_main; _helper_main()"
+# The helper imports this copy of auvtrack (its folder first on sys.path unless already on it).
+_HELPER = ("import sys; root = sys.argv[1]; sys.path[:0] = [] if root in sys.path else [root]; "
+           "from auvtrack.precompile import _helper_main; _helper_main()")
 
 
 def distinct(scenarios) -> list[Scenario]:
@@ -103,10 +105,9 @@ def _start_helper(todo, counter: Path, helpers: list) -> None:
     except Exception:  # a law that cannot be pickled: this process compiles alone
         return
     package_root = str(Path(__file__).resolve().parents[1])
-    path = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)
-    proc = subprocess.Popen([sys.executable, "-c", _HELPER], stdin=subprocess.PIPE,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=dict(os.environ, PYTHONPATH=path))
+    proc = subprocess.Popen([sys.executable, "-c", _HELPER, package_root],
+                            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     helpers.append(proc)
     try:
         proc.stdin.write(payload)
