@@ -34,7 +34,8 @@ write an entry's code before the index that names it, so that several processes 
 kernels into one cache at once (``auvtrack.precompile``): numba alone reads the index, picks
 the next free data-file name and writes the index, then the code, so two processes could
 give two kernels one file, or a reader could load a file before it is written.
-:func:`cache_shared` says whether this holds here (POSIX, and numba with the stamp feature).
+:func:`cache_shared` says whether this holds here (POSIX, and numba with the internals
+above); where it does not, each process compiles alone.
 """
 import contextlib
 import functools
@@ -189,9 +190,9 @@ def _features() -> dict:
                 and index_file is not None and hasattr(index_file, "_load_index")
                 and "_source_stamp" in index_file._load_index.__code__.co_names)
     nrt_ok = hasattr(options.DefaultOptions, "_nrt")
-    stamp_ok = stamp_ok and all(hasattr(index_file, a) for a in (
-        "_save_data", "_save_index", "_data_name", "save"))
-    found = {"uuid": uuid_ok, "stamp": stamp_ok, "nrt": nrt_ok}
+    shared_ok = stamp_ok and fcntl is not None and all(
+        hasattr(index_file, a) for a in ("_save_data", "_save_index", "_data_name", "save"))
+    found = {"uuid": uuid_ok, "stamp": stamp_ok, "nrt": nrt_ok, "shared": shared_ok}
     for key, what in (("uuid", "settable dispatcher identities (the compile cache of kernels "
                                "taking law functions is per process)"),
                       ("stamp", "cache source stamps (kernels are not cached on disk)"),
@@ -220,7 +221,7 @@ def _package_cache(source_hash):
                     return {}
 
             cache_file._load_index = load_index
-            if fcntl is not None:
+            if _features()["shared"]:
                 cache_file.save = functools.partial(_locked_save, cache_file)
 
     return PackageCache
@@ -231,7 +232,7 @@ CACHE_LOCK_NAME = "auvtrack-cache.lock"
 
 def cache_shared() -> bool:
     """Whether processes may compile into one disk cache at once (see the module docstring)."""
-    return fcntl is not None and not numba.config.DISABLE_JIT and _features()["stamp"]
+    return not numba.config.DISABLE_JIT and _features()["shared"]
 
 
 @contextlib.contextmanager

@@ -48,10 +48,11 @@ def compile_kernels(parts, progress: Progress = QUIET) -> None:
     from ..precompile import precompile
     from .runs import builtin
 
-    names = dict.fromkeys(n for p in parts for n in PART_LAWS[p])
-    progress.begin("kernels")
-    n = precompile([builtin(name) for name in names])
-    progress.end(f"{n} law kernels compiled or loaded from the disk cache")
+    names = list(dict.fromkeys(n for p in parts for n in PART_LAWS[p]))
+    t0 = time.perf_counter()
+    progress.note(f"kernels: {', '.join(names)} (compiled if not in the disk cache)")
+    precompile([builtin(name) for name in names])
+    progress.note(f"kernels: ready in {time.perf_counter() - t0:.1f} s")
 
 
 def compute(options, only=None, progress: Progress = QUIET) -> list:
