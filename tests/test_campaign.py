@@ -604,6 +604,11 @@ def test_a_changed_spec_is_refused_on_resume(tmp_path, capsys):
     (("series_interval_T = 0.5", "series_interval_T = inf"),
      "series_interval_T must be a finite number >= 0 .*got inf"),
     (("series_interval_T = 0.5", "series_interval_T = nan"), "series_interval_T must be a finite"),
+    # finite, but more steps than the kernel's integers hold (found by the long fuzz profile)
+    (("series_interval_T = 0.5", "series_interval_T = 1e300"),
+     r"series_interval_T = 1e\+300 is out of range \(1e\+303 steps dt = 0.001"),
+    (("series_interval_T = 0.5", "series_interval_T = 1e308"),
+     r"series_interval_T = 1e\+308 is out of range \(inf steps"),
     (("low = 0.8, high = 1.2", "low = -inf, high = 1.2"), r"\] u: low must be a finite number"),
     (("low = 0.2, high = 1.5", "low = 0.2, high = inf"), "t_start: high must be a finite number"),
     (("mean = 30.0, std = 10.0", "mean = 30.0, std = 10.0, max = inf"),

@@ -267,10 +267,16 @@ def _failure(table, label: str) -> tuple[tuple[str, float], ...]:
     return tuple(out)
 
 
+MAX_SAVE_EVERY = 2.0 ** 62  # steps between saved samples (the kernel's 64-bit integers)
+
+
 def _save_every(interval: float, settings: Settings, label: str) -> int:
     if interval == 0:
         return 0
     steps = interval / settings.dt
+    if not steps < MAX_SAVE_EVERY:  # also inf
+        raise ConfigError(f"{label}: series_interval_T = {interval:g} is out of range "
+                          f"({steps:.3g} steps dt = {settings.dt:g}; at most {MAX_SAVE_EVERY:.3g})")
     if not (interval > 0 and abs(steps - round(steps)) < 1e-9 * max(1.0, steps)
             and round(steps) >= 1):
         raise ConfigError(f"{label}: series_interval_T = {interval:g} is not a whole number "
