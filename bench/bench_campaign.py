@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from auvtrack.campaign import load_spec, run_campaign, simulate_batch
+from auvtrack.campaign.spec import from_data
 from auvtrack.scenarios import load_scenario
 from auvtrack.simulate import simulate
 
@@ -59,7 +60,7 @@ def per_step_batch(sc, n: int, workers: int) -> float:
     return best_of(lambda: simulate_batch([sc] * n, workers=workers)) / (n * sc.settings.n_steps)
 
 
-def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
+def campaign_against_batch(runs: int, t_final: float | None = None) -> list[tuple[str, str]]:
     """The ``montecarlo-adaptive`` campaign (inputs drawn and checked, sensor noise, series
     saved, NetCDF and summaries written, figure) against ``simulate_batch`` of the very
     same runs (their scenarios built beforehand, outside the timing), in one run. The batch
@@ -69,6 +70,10 @@ def campaign_against_batch(runs: int) -> list[tuple[str, str]]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the seed's adaptive gains warn about SPR
         spec = load_spec("montecarlo-adaptive", runs=runs)
+        if t_final is not None:  # --quick: the spec's runs, shortened
+            data = {**spec.data, "set": [*spec.data.get("set", []),
+                                         f"settings.t_final={t_final}"]}
+            spec = from_data(data, spec.label, runs)
         scenarios = spec.scenarios(ids)
     simulate_batch(scenarios[:4], save_every=spec.save_every, run_ids=ids[:4])  # compiled
 
@@ -111,7 +116,7 @@ def main() -> None:
     if args.quick:
         args.runs = min(args.runs, 40)
     if args.campaign_only:
-        rows = campaign_against_batch(args.runs)
+        rows = campaign_against_batch(args.runs, 1.0 if args.quick else None)
         print("| measure | value |\n| --- | --- |")
         for name, value in rows:
             print(f"| {name} | {value} |")
@@ -152,7 +157,7 @@ def main() -> None:
          f"{t_batch:.1f} s"),
     ]
     if not args.no_campaign:
-        rows += campaign_against_batch(args.runs)
+        rows += campaign_against_batch(args.runs, 1.0 if args.quick else None)
     print(f"\nload average after: {os.getloadavg()[0]:.2f}\n")
     print("| measure | value |\n| --- | --- |")
     for name, value in rows:

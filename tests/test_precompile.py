@@ -77,6 +77,7 @@ def run(tmp_path, mode, cache):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no helper process")
 def test_the_helper_compiles_for_the_caller_with_the_same_results(tmp_path):
     """Two laws on an empty cache: this process compiles one, the helper the other, which
     this process then loads from the cache; the runs give the results of a process that
@@ -109,7 +110,8 @@ def running(pid):
         return False
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+@pytest.mark.skipif(not Path("/proc").is_dir() or (os.cpu_count() or 1) < 2,
+                    reason="reads /proc; needs a helper process (two cores)")
 def test_the_helper_leaves_when_its_parent_is_killed(tmp_path):
     """A parent killed outright (no clean-up of its own) while the helper compiles: the
     helper is gone within a second."""
