@@ -8,8 +8,6 @@ average before and after:
   batch (``simulate_batch``), and their ratio (target <= 0.4);
 * batch / the same computed-torque loop in C with runs side by side
   (bench/closed_loop_batch.c, gcc -O3), one thread (target <= 1.5);
-* with ``--lanes``, per run-step with 1, 2, 4, 8, 16 runs per thread advanced side by side
-  (when the batch engine has that loop: ``core.sim.BLOCK_RUNS``);
 * parallel efficiency on all cores (T_1 / (n T_n), target >= 90 %), linearity in runs and
   in steps (cost ratios, 2.00 when linear);
 * JAX ``vmap`` over ``lax.scan`` RK4 / auvtrack on all cores (bench_peers.py; target >= 5,
@@ -25,7 +23,7 @@ average before and after:
 worktree) alternately, in one process group, and prints the ratio of each per-step figure
 (the kernel must be no more than 3 % slower than the previous one).
 
-Usage: python bench/bench_kernel.py [--runs 10000] [--lanes] [--campaign] [--quick]
+Usage: python bench/bench_kernel.py [--runs 10000] [--campaign] [--quick]
                                     [--against REV]
 """
 from __future__ import annotations
@@ -92,21 +90,12 @@ def per_step_single(sc, repeats=3) -> float:
     return best_of(run, repeats, CPU) / sc.settings.n_steps
 
 
-def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter, lanes=None) -> float:
-    """A batch's time per run-step (s), with ``lanes`` runs side by side per thread (None:
-    the engine's default)."""
+def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter) -> float:
+    """A batch's time per run-step (s)."""
     from auvtrack.campaign.batch import simulate_batch
-    from auvtrack.core import sim
-    default = getattr(sim, "BLOCK_RUNS", None)
-    if lanes is not None:
-        sim.BLOCK_RUNS = lanes
-    try:
-        simulate_batch(scs[:2], workers=workers)
-        return best_of(lambda: simulate_batch(scs, workers=workers), repeats, clock) / \
-            (len(scs) * scs[0].settings.n_steps)
-    finally:
-        if default is not None:
-            sim.BLOCK_RUNS = default
+    simulate_batch(scs[:2], workers=workers)
+    return best_of(lambda: simulate_batch(scs, workers=workers), repeats, clock) / \
+        (len(scs) * scs[0].settings.n_steps)
 
 
 def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3) -> float:
@@ -124,23 +113,15 @@ def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3) -> float:
 CPU = time.process_time
 
 
-def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3,
-                 lanes=(None,)) -> dict:
-    """ns of CPU time per run-step, one thread: single and batch for each law (and the
-    computed-torque batch for each of ``lanes``). Run with NUMBA_NUM_THREADS=1 (see
-    :func:`one_thread`), so that the process's CPU time is the one thread's."""
-    from auvtrack.core import sim
+def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3) -> dict:
+    """ns of CPU time per run-step, one thread: single and batch for each law. Run with
+    NUMBA_NUM_THREADS=1 (see :func:`one_thread`), so that the process's CPU time is the one
+    thread's."""
     fig = {}
-    has_lanes = hasattr(sim, "BLOCK_RUNS")
     for name in LAWS:
         sc = scenario(name, t_final)
         fig[f"{name} single"] = per_step_single(sc, repeats) * 1e9
         fig[f"{name} batch"] = per_step_batch(spread(sc, n_runs), 1, repeats, CPU) * 1e9
-    for n in lanes if has_lanes else ():
-        if n is not None:
-            for name in LAWS:
-                fig[f"{name} batch, {n} lanes"] = per_step_batch(
-                    spread(scenario(name, t_final), n_runs), 1, repeats, CPU, lanes=n) * 1e9
     return fig
 
 
@@ -176,7 +157,6 @@ def against(rev: str, rounds: int) -> list[tuple[str, str]]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=10_000)
-    p.add_argument("--lanes", action="store_true", help="also scan the lanes per thread")
     p.add_argument("--campaign", action="store_true", help="also the montecarlo-adaptive campaign")
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the script runs")
     p.add_argument("--against", metavar="REV", help="compare per-step figures with commit REV")
@@ -197,8 +177,7 @@ def main() -> None:
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"load average {load0:.2f}; {cores} cores", flush=True)
 
-    fig = one_thread(ROOT / "src", n_runs=n_step, t_final=t_step, repeats=2 if q else 3,
-                     lanes=(1, 2, 4, 8, 16) if args.lanes else (None,))
+    fig = one_thread(ROOT / "src", n_runs=n_step, t_final=t_step, repeats=2 if q else 3)
     for name in LAWS:
         single, batch = fig[f"{name} single"], fig[f"{name} batch"]
         rows.append((f"{name}: RK4 step, batch of {n_step} / single run, 1 thread (CPU time)",
@@ -207,12 +186,6 @@ def main() -> None:
     ct = fig["seed-ct batch"]
     rows.append(("seed-ct batch / the loop in C with runs side by side (gcc -O3), 1 thread",
                  f"{ct:.0f} ns / {c_ns:.0f} ns = **{ct / c_ns:.2f}**", "<= 1.5"))
-    for key in fig:
-        if "lanes" in key:
-            base = fig[key.split(",")[0]]
-            rows.append((f"{key} side by side per thread / the default batch, 1 thread "
-                         "(CPU time)", f"{fig[key]:.0f} ns / {base:.0f} ns = "
-                         f"{fig[key] / base:.2f}", ""))
     sc = scenario("seed-adaptive", t_full)
     n_eff = 20 if q else 200
     scs = spread(sc, n_eff)
