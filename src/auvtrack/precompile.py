@@ -105,14 +105,17 @@ def _start_helper(todo, counter: Path, helpers: list) -> None:
     except Exception:  # a law that cannot be pickled: this process compiles alone
         return
     package_root = str(Path(__file__).resolve().parents[1])
-    proc = subprocess.Popen([sys.executable, "-c", _HELPER, package_root],
-                            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    try:  # (called inside numba's compile: nothing may escape)
+        proc = subprocess.Popen([sys.executable, "-c", _HELPER, package_root],
+                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    except OSError:  # no interpreter to start: this process compiles alone
+        return
     helpers.append(proc)
     try:
         proc.stdin.write(payload)
         proc.stdin.close()
-    except OSError:  # it could not start: nothing lost, this process goes on alone
+    except OSError:  # it exited at once: nothing lost, this process goes on alone
         pass
 
 
