@@ -27,7 +27,6 @@ import numpy as np
 from .config import check, positive
 from .controllers import AdaptiveComputedTorque, ComputedTorque
 from .core import guidance as core
-from .core import reference as core_reference
 from .references import Reference, _empty_spline
 
 MAX_WAYPOINTS = 10_000
@@ -163,8 +162,6 @@ class Path(Reference):
     guidance: Literal["tangent", "los", "ilos"] = "tangent"
     lookahead: float = 4.0
     integral_gain: float = 0.25
-
-    kernel = staticmethod(core_reference.reference_at)
 
     def __post_init__(self):
         check(bool(self.waypoints) != (self.pattern is not None),

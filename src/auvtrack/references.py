@@ -47,9 +47,10 @@ class Sine:
 
 
 class Reference:
-    """Interface: ``kernel`` and ``pack()`` → (sines, offset, breaks, coefs, npieces)."""
+    """Interface: ``kernel`` and ``pack()`` → (sines, offset, breaks, coefs, npieces).
+    Every built-in reference packs into the one kernel ``core.reference.reference_at``."""
 
-    kernel = None
+    kernel = staticmethod(core.reference_at)
 
     def pack(self):
         raise NotImplementedError
@@ -78,8 +79,6 @@ class SumOfSines(Reference):
     psi: tuple[Sine, ...] = ()
     y_offset: float = 0.0
     psi_offset_deg: float = 0.0
-
-    kernel = staticmethod(core.reference_at)
 
     def __post_init__(self):
         check(len(self.y) <= MAX_SINES and len(self.psi) <= MAX_SINES,
@@ -113,8 +112,6 @@ class Waypoints(Reference):
     t: tuple[float, ...] = (0.0, 10.0)
     y: tuple[float, ...] = (0.0, 0.0)
     psi_deg: tuple[float, ...] = (0.0, 0.0)
-
-    kernel = staticmethod(core.reference_at)
 
     def __post_init__(self):
         n = len(self.t)
@@ -254,8 +251,6 @@ class ShapedReference(Reference):
         check(self.time_scale >= 1.0 and math.isfinite(self.time_scale),
               "time_scale must be a finite number >= 1")
         check(self.join_T >= 0.0 and math.isfinite(self.join_T), "join_T must be >= 0")
-
-    kernel = staticmethod(core.reference_at)
 
     def pack(self):
         packed = self.base.pack()
