@@ -7,7 +7,11 @@ average before and after:
 * per run-step on one thread, for each of the three laws: single run (``Simulation``) and
   batch (``simulate_batch``), and their ratio (target <= 0.4);
 * batch / the same computed-torque loop in C with runs side by side
-  (bench/closed_loop_batch.c, gcc -O3), one thread (target <= 1.5);
+  (bench/closed_loop_batch.c, gcc -O3), one thread (target <= 1.5); that C loop / the
+  single-run kernel (how far hand-written C gets against the batch / single target); the
+  adaptive batch / the adaptive loop in C side by side (bench/closed_loop_adaptive_batch.c),
+  and the time 10,000 runs of 20 T would take at that C speed on all cores, perfectly
+  parallel (the C floor under the 12 s target);
 * parallel efficiency on all cores (T_1 / (n T_n), target >= 90 %), linearity in runs and
   in steps (cost ratios, 2.00 when linear);
 * JAX ``vmap`` over ``lax.scan`` RK4 / auvtrack on all cores (bench_peers.py; target >= 5,
@@ -98,11 +102,12 @@ def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter) -> flo
         (len(scs) * scs[0].settings.n_steps)
 
 
-def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3) -> float:
-    """bench/closed_loop_batch.c (gcc -O3), s per run-step on one core."""
-    exe = Path(tempfile.mkdtemp()) / "closed_loop_batch"
-    subprocess.run(["gcc", "-O3", "-o", str(exe), str(HERE / "closed_loop_batch.c"), "-lm"],
-                   check=True)
+def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3,
+                   source: str = "closed_loop_batch.c") -> float:
+    """A C loop with runs side by side (``source`` in bench/, gcc -O3), s per run-step on
+    one core: bench/closed_loop_batch.c (seed-ct) or closed_loop_adaptive_batch.c."""
+    exe = Path(tempfile.mkdtemp()) / Path(source).stem
+    subprocess.run(["gcc", "-O3", "-o", str(exe), str(HERE / source), "-lm"], check=True)
     out = [float(subprocess.run([str(exe), "1e-3", str(n_steps), str(n_runs), "1"],
                                 capture_output=True, text=True, check=True).stdout.split()[2])
            for _ in range(repeats)]
@@ -186,6 +191,20 @@ def main() -> None:
     ct = fig["seed-ct batch"]
     rows.append(("seed-ct batch / the loop in C with runs side by side (gcc -O3), 1 thread",
                  f"{ct:.0f} ns / {c_ns:.0f} ns = **{ct / c_ns:.2f}**", "<= 1.5"))
+    single = fig["seed-ct single"]
+    rows.append(("the same C loop / auvtrack's single-run kernel (what C reaches against the "
+                 "batch / single target)", f"{c_ns:.0f} ns / {single:.0f} ns = "
+                 f"**{c_ns / single:.2f}**", "(<= 0.4 asked of the batch)"))
+    ca_ns = c_side_by_side(n_step, 500 if q else 5000,
+                           source="closed_loop_adaptive_batch.c") * 1e9
+    ad = fig["seed-adaptive batch"]
+    floor_s = ca_ns * 1e-9 * 10_000 * round(T_FINAL / 1e-3) / cores
+    rows.append(("seed-adaptive batch / the adaptive loop in C with runs side by side "
+                 "(gcc -O3), 1 thread", f"{ad:.0f} ns / {ca_ns:.0f} ns = **{ad / ca_ns:.2f}**",
+                 ""))
+    rows.append((f"10,000 runs of seed-adaptive (20 T, dt = 1e-3) at the C loop's speed on "
+                 f"{cores} cores, 100 % efficiency", f"**{floor_s:.1f} s**",
+                 "(<= 12 s asked of auvtrack)"))
     sc = scenario("seed-adaptive", t_full)
     n_eff = 20 if q else 200
     scs = spread(sc, n_eff)
