@@ -114,6 +114,21 @@ def test_the_compile_is_announced_once_and_a_cache_hit_says_nothing(tmp_path):
     assert COMPILE_NOTICE not in errs[1], errs[1]
 
 
+def test_a_batch_calls_the_rk4_loop_its_single_runs_compiled(tmp_path):
+    """simulate, then simulate_batch of the same law, in a fresh process with an empty
+    cache: one compiled ``_steps`` serves both (a second signature would compile the loop
+    again, ~20 s, on every law's first batch)."""
+    code = ("import json; from auvtrack.simulate import Scenario, Settings, simulate; "
+            "from auvtrack.campaign.batch import simulate_batch; from auvtrack.core import sim; "
+            "sc = Scenario(settings=Settings(t_final=0.05)); simulate(sc); "
+            "simulate_batch([sc, sc], workers=1); "
+            "print(json.dumps([str(s) for s in sim._steps.overloads]))")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=900, check=True).stdout
+    assert len(json.loads(out.strip().splitlines()[-1])) == 1
+
+
 @pytest.mark.slow
 def test_every_command_that_compiles_announces_it(tmp_path):
     """Each command in a fresh process with an empty kernel cache says it compiles, once;

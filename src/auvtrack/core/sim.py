@@ -283,8 +283,10 @@ def advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, o
     ``external``: hold the command ``ext_cmd`` (stern, bow deg) in every stage instead of
     the law's. Allocates the scratch arrays and runs :func:`_steps`.
     """
+    # An int64 table start, as the batch passes, not a literal 0: both then call the one
+    # compiled _steps (a literal would compile the loop a second time, ~20 s).
     _advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n,
-             external, ext_cmd, np.empty((0, 3, N_REF)), 0)
+             external, ext_cmd, np.empty((0, 3, N_REF)), np.int64(0))
 
 
 @jit(inline="always")
@@ -550,7 +552,7 @@ def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg,
     src, i0, shared = _shared_reference(inp, st, rows)
     if src < 0 or shared.sum() < 2:
         _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
-                      rows, n, external, ext_cmd, np.empty((0, 3, N_REF)), 0, shared)
+                      rows, n, external, ext_cmd, np.empty((0, 3, N_REF)), i0, shared)
         return
     table = np.empty((min(n, TABLE_STEPS) + 1, 3, N_REF))
     done = 0
