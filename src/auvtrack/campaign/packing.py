@@ -186,6 +186,14 @@ def _fill(p: Plan, runs: np.ndarray, values: dict) -> dict[str, np.ndarray]:
     return out
 
 
+def fill(p: Plan, runs: np.ndarray, values: dict) -> KernelInputs:
+    """The stacked kernel inputs of ``runs`` by the plan ``p`` (its ``slots`` known; made
+    once by :func:`plan`, it serves any number of fills), ``values`` drawn for those runs."""
+    arrays = _fill(p, np.asarray(runs, np.int64), values)
+    arrays["npieces"] = arrays["npieces"].astype(np.int64)
+    return KernelInputs(**arrays)
+
+
 def _slow(spec, runs: np.ndarray, values: dict) -> dict[str, np.ndarray]:
     """A scenario per run, packed and stacked (the path every input can take)."""
     from .batch import stack_inputs

@@ -192,9 +192,7 @@ class Task:
         if self._plan is None:  # packed as packing decides, call by call
             inputs, _ = packing.stacked_inputs(self.spec, run_ids, values)
         else:
-            arrays = packing._fill(self._plan, run_ids, values)
-            arrays["npieces"] = arrays["npieces"].astype(np.int64)
-            inputs = KernelInputs(**arrays)
+            inputs = packing.fill(self._plan, run_ids, values)
         unlimited = np.flatnonzero(~np.isfinite(inputs.act[:, core.ACT_LIMIT]))
         if unlimited.size:  # the scenario's own message
             k = int(unlimited[0])
