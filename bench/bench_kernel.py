@@ -5,7 +5,8 @@ Prints (as a Markdown table, for the README: measure, figure, target), with the 
 average before and after:
 
 * per run-step on one thread, for each of the three laws: single run (``Simulation``) and
-  batch (``simulate_batch``), and their ratio (target <= 0.4);
+  batch (``BatchSimulation`` of 64 runs), each built once and its compiled loop timed, and
+  their ratio (target <= 0.4);
 * batch / the same computed-torque loop in C with runs side by side
   (bench/closed_loop_batch.c, gcc -O3), one thread (target <= 1.5); that C loop / the
   single-run kernel (how far hand-written C gets against the batch / single target); the
@@ -102,6 +103,24 @@ def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter) -> flo
         (len(scs) * scs[0].settings.n_steps)
 
 
+def per_step_batch_kernel(scs, repeats=3) -> float:
+    """The batch engine's compiled loop over ``scs`` on one thread (packed once, restarted
+    in place before each timing, as :func:`per_step_single` builds its ``Simulation``
+    once), s per run-step of process CPU time."""
+    try:
+        from auvtrack.campaign.batch import BatchSimulation
+    except ImportError:  # a commit before the stepping API (--against)
+        return per_step_batch(scs, 1, repeats, CPU)
+    batch = BatchSimulation(scs, workers=1)
+    n = scs[0].settings.n_steps
+
+    def run():
+        batch.reset(range(len(scs)))
+        batch.advance(n)
+    run()
+    return best_of(run, repeats, CPU) / (len(scs) * n)
+
+
 def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3,
                    source: str = "closed_loop_batch.c") -> float:
     """A C loop with runs side by side (``source`` in bench/, gcc -O3), s per run-step on
@@ -126,7 +145,7 @@ def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3) -> di
     for name in LAWS:
         sc = scenario(name, t_final)
         fig[f"{name} single"] = per_step_single(sc, repeats) * 1e9
-        fig[f"{name} batch"] = per_step_batch(spread(sc, n_runs), 1, repeats, CPU) * 1e9
+        fig[f"{name} batch"] = per_step_batch_kernel(spread(sc, n_runs), repeats) * 1e9
     return fig
 
 
