@@ -217,7 +217,7 @@ def main() -> None:
     ca_ns = c_side_by_side(n_step, 500 if q else 5000,
                            source="closed_loop_adaptive_batch.c") * 1e9
     ad = fig["seed-adaptive batch"]
-    floor_s = ca_ns * 1e-9 * 10_000 * round(T_FINAL / 1e-3) / cores
+    floor_s = ca_ns * 1e-9 * 10_000 * scenario("seed-adaptive").settings.n_steps / cores
     rows.append(("seed-adaptive batch / the adaptive loop in C with runs side by side "
                  "(gcc -O3), 1 thread", f"{ad:.0f} ns / {ca_ns:.0f} ns = **{ad / ca_ns:.2f}**",
                  ""))
