@@ -27,9 +27,9 @@ import numba
 import numpy as np
 
 from auvtrack.campaign import load_spec, run_campaign, simulate_batch
-from auvtrack.campaign.spec import from_data
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
+from auvtrack.config.spec import from_data
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
 
 T_FINAL = 20.0
 

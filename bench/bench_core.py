@@ -31,14 +31,14 @@ TOL = 1e-6
 
 
 def scenario(dt):
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.config.scenarios import load_scenario
     return load_scenario("seed-ct", [f"settings.dt={dt}", f"settings.t_final={T_FINAL}",
                                      "settings.save_every=0"])
 
 
 def final_state_auvtrack(sc):
     """Final state of the run, and a call that reruns its compiled loop (no packing)."""
-    from auvtrack.simulate import Simulation
+    from auvtrack.engine.simulate import Simulation
     sim = Simulation(sc, save_every=sc.settings.n_steps)
 
     def rerun():
@@ -51,7 +51,7 @@ def final_state_auvtrack(sc):
 
 def python_loop():
     """The closed loop as a python-control user writes it: scalar math, model solved once."""
-    from auvtrack.vehicle import Coefficients
+    from auvtrack.model.vehicle import Coefficients
     c = Coefficients()
     m = c.model_matrices()
     (a11, a12), (a21, a22) = m["a"]
@@ -115,8 +115,8 @@ def bench_c(dt, n, ours, repeats):
 
 def compile_times():
     """Seconds for the first simulate() in a fresh process: with an empty cache, then again."""
-    code = ("import time; t=time.perf_counter(); from auvtrack.scenarios import load_scenario;"
-            "from auvtrack.simulate import simulate; simulate(load_scenario('seed-ct',"
+    code = ("import time; t=time.perf_counter(); from auvtrack.config.scenarios import load_scenario;"
+            "from auvtrack.engine.simulate import simulate; simulate(load_scenario('seed-ct',"
             "['settings.t_final=0.01'])); print(time.perf_counter()-t)")
     cache = tempfile.mkdtemp(prefix="auvtrack-numba-cache-")
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -134,7 +134,7 @@ def main():
     args = ap.parse_args()
     repeats = 3 if args.quick else 7
 
-    from auvtrack import twins
+    import twins
     sc0 = scenario(1e-3)
     x0 = sc0.kernel_inputs().x0
     ref = solve_ivp(twins.closed_loop(sc0), (0, T_FINAL), x0, method="DOP853", rtol=1e-12,
@@ -153,7 +153,7 @@ def main():
     t_step = best_time(kargs_c, repeats * 3) / 10000
     c_ns = bench_c(1e-3, 10000, ours_c, repeats)
     first, second = compile_times()
-    warm = best_time(lambda: __import__("auvtrack.simulate").simulate.simulate(sc0), repeats)
+    warm = best_time(lambda: __import__("auvtrack.engine.simulate").simulate.simulate(sc0), repeats)
     fig = {
         "matched_accuracy": {"auvtrack_dt": dt, "auvtrack_error": err,
                              "auvtrack_seconds": t_ours, "python_control": pc,

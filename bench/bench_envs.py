@@ -39,7 +39,7 @@ def layer_rates(n: int, steps: int, rng, piece: int) -> tuple[float, float]:
     """(bare engine, TrackingVectorEnv) steps per second over ``steps`` steps each, run
     in turn ``piece`` steps at a time. The engine alone: the same scenarios, hold and
     commands, ended runs restarted in place."""
-    from auvtrack.campaign.batch import BatchSimulation, thread_count
+    from auvtrack.engine.batch import BatchSimulation, thread_count
     from auvtrack.envs import TrackingVectorEnv
 
     env = TrackingVectorEnv(n)

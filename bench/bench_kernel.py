@@ -52,7 +52,7 @@ LAWS = ("seed-ct", "seed-adaptive", "seed-sliding")
 
 def scenario(name: str, t_final: float = T_FINAL, **sets):
     """Built-in scenario ``name`` over ``t_final``, nothing saved."""
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.config.scenarios import load_scenario
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the seed's adaptive gains warn about SPR
         return load_scenario(name, [f"settings.t_final={t_final}", "settings.save_every=0",
@@ -81,9 +81,9 @@ def best_of(fn, repeats: int = 3, clock=time.perf_counter) -> float:
 def per_step_single(sc, repeats=3) -> float:
     """One run's compiled loop (no packing), s per step."""
     try:
-        from auvtrack.simulate import Simulation
+        from auvtrack.engine.simulate import Simulation
     except ImportError:  # a commit before the stepping API (--against)
-        from auvtrack.simulate import simulate
+        from auvtrack.engine.simulate import simulate
         simulate(sc)
         return best_of(lambda: simulate(sc), repeats, CPU) / sc.settings.n_steps
     sim = Simulation(sc)
@@ -97,7 +97,7 @@ def per_step_single(sc, repeats=3) -> float:
 
 def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter) -> float:
     """A batch's time per run-step (s)."""
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
     simulate_batch(scs[:2], workers=workers)
     return best_of(lambda: simulate_batch(scs, workers=workers), repeats, clock) / \
         (len(scs) * scs[0].settings.n_steps)
@@ -108,7 +108,7 @@ def per_step_batch_kernel(scs, repeats=3) -> float:
     in place before each timing, as :func:`per_step_single` builds its ``Simulation``
     once), s per run-step of process CPU time."""
     try:
-        from auvtrack.campaign.batch import BatchSimulation
+        from auvtrack.engine.batch import BatchSimulation
     except ImportError:  # a commit before the stepping API (--against)
         return per_step_batch(scs, 1, repeats, CPU)
     batch = BatchSimulation(scs, workers=1)
@@ -197,7 +197,7 @@ def main() -> None:
     t_step, n_step, t_full = (0.5, 8, 1.0) if q else (5.0, 64, T_FINAL)
 
     import numba
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"load average {load0:.2f}; {cores} cores", flush=True)
 
@@ -252,7 +252,7 @@ def main() -> None:
 
 def ten_thousand(runs) -> float:
     """Wall time of ``simulate_batch`` over ``runs`` (s), every run stable."""
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
     t0 = time.perf_counter()
     batch = simulate_batch(runs)
     t = time.perf_counter() - t0
@@ -268,7 +268,7 @@ def peers(n_runs: int, n_steps: int) -> list:
         return [("JAX `vmap` over `lax.scan` RK4 / auvtrack", "skipped: jax not installed "
                  "(pip install 'auvtrack[bench]')", ">= 5x")]
     import numpy as np
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
     from bench_peers import jax_loop
     dt = 1e-3
     scs = spread(scenario("seed-ct", n_steps * dt), n_runs)

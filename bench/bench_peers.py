@@ -32,7 +32,7 @@ def jax_loop(n_runs: int, n_steps: int, dt: float):
         sys.exit("bench_peers needs jax: pip install 'auvtrack[bench]'")
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
-    from auvtrack.vehicle import Coefficients
+    from auvtrack.model.vehicle import Coefficients
 
     c = Coefficients()
     mats = c.model_matrices()
@@ -80,7 +80,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=10_000)
     args = p.parse_args()
     import numba
-    from auvtrack.campaign.batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
 
     load0 = os.getloadavg()[0]
     dt, n, steps = 1e-3, args.runs, args.steps

@@ -1,4 +1,4 @@
-"""Cost of a plain-Python law (``auvtrack.python_law``) against the same law compiled.
+"""Cost of a plain-Python law (``auvtrack.control.python_law``) against the same law compiled.
 
 The seed's §4.1 computed-torque run (λ = 5, [2 sin t, cos 2t], x0 = [0, 30°]), 10 T at
 dt = 1e-3, the command sampled every ``control_period`` and held, no series saved:
@@ -59,9 +59,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    from auvtrack.python_law import simulate_python
-    from auvtrack.scenarios import load_scenario
-    from auvtrack.simulate import simulate
+    from auvtrack.engine.python_loop import simulate_python
+    from auvtrack.config.scenarios import load_scenario
+    from auvtrack.engine.simulate import simulate
 
     repeats = 2 if args.quick else 5
     print("seed §4.1 computed torque, 10 T, dt = 1e-3; warm, best of", repeats)

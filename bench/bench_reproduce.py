@@ -44,8 +44,8 @@ def time_cli(extra: list[str]) -> float:
 def warm_cache() -> float:
     """One short run of each controller in a new process (compiles if the cache is cold)."""
     code = ("import warnings; warnings.simplefilter('ignore')\n"
-            "from auvtrack.scenarios import load_scenario\n"
-            "from auvtrack.simulate import simulate\n"
+            "from auvtrack.config.scenarios import load_scenario\n"
+            "from auvtrack.engine.simulate import simulate\n"
             "for n in ('seed-ct', 'seed-adaptive', 'seed-sliding'):\n"
             "    simulate(load_scenario(n, ['settings.t_final=0.1']))\n")
     t0 = time.perf_counter()

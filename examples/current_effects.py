@@ -16,9 +16,9 @@ import dataclasses
 import warnings
 
 from auvtrack.campaign import load_spec
-from auvtrack.controllers import SPRWarning
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
+from auvtrack.control.laws import SPRWarning
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
 
 ROUND_OFF = 1e-9  # below this, an error is round-off: printed as such, not as digits
 

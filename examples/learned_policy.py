@@ -30,7 +30,7 @@ RAD = math.pi / 180.0
 
 class LearnedPolicy:
     """``law(t_T, measurement, reference, actuators) -> (stern_deg, bow_deg)`` of
-    :mod:`auvtrack.python_law`; ``gain`` (2 x 9) and ``bias`` (2) given, or read from
+    :mod:`auvtrack.control.python_law`; ``gain`` (2 x 9) and ``bias`` (2) given, or read from
     ``path`` (default: ``$AUVTRACK_POLICY``, else ``policy/policy.json``)."""
 
     def __init__(self, gain=None, bias=None, path: str | os.PathLike | None = None):

@@ -3,8 +3,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from auvtrack.controllers import Controller, Kernels, kernel
-from auvtrack.vehicle import Coefficients
+from auvtrack.control.laws import Controller, Kernels, kernel
+from auvtrack.model.vehicle import Coefficients
 
 
 @kernel

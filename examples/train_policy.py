@@ -21,7 +21,7 @@ best directions' return differences.
 It writes policy.json (the gains) and evaluation.json: the learned policy's mean return over
 32 evaluation episodes in the environment beside the zero policy's; the learned law
 (``learned_policy.LearnedPolicy`` on policy.json) flown through auvtrack's plain-Python law
-path (``auvtrack.python_law.simulate_python``) beside the seed's three compiled laws on the
+path (``auvtrack.engine.python_loop.simulate_python``) beside the seed's three compiled laws on the
 same 32 scenarios, each scored with the environment's reward; and ``auvtrack run
 --python-law examples/learned_policy.py:LearnedPolicy`` from the seed's x0 beside
 ``auvtrack run`` of the seed's three laws with the same settings.
@@ -67,7 +67,7 @@ EVAL_EPISODES = 32
 
 
 def spec():
-    from auvtrack.campaign.spec import from_data
+    from auvtrack.config.spec import from_data
 
     return from_data(json.loads(json.dumps(SPEC)), "train_policy.SPEC")
 
@@ -194,9 +194,9 @@ def compare(theta: np.ndarray, episodes: int = EVAL_EPISODES) -> dict:
     the environment's reward, stable runs, mean RMS errors."""
     import dataclasses
 
-    from auvtrack.campaign.batch import simulate_batch
-    from auvtrack.python_law import simulate_python
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.engine.batch import simulate_batch
+    from auvtrack.engine.python_loop import simulate_python
+    from auvtrack.config.scenarios import load_scenario
 
     task, scenarios = evaluation_scenarios(episodes)
     saving = dataclasses.replace(task.base.settings, save_every=task.hold_steps)

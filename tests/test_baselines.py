@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from auvtrack import twins
-from auvtrack.actuators import Rudders
-from auvtrack.baselines import LQR, PID, cruise_linearization
-from auvtrack.config import ConfigError
-from auvtrack.disturbances import StepDisturbance
-from auvtrack.references import SumOfSines
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Initial, Scenario, Settings, simulate
-from auvtrack.vehicle import Coefficients
+import twins
+from auvtrack.model.actuators import Rudders
+from auvtrack.control.baselines import LQR, PID, cruise_linearization
+from auvtrack.schema import ConfigError
+from auvtrack.model.disturbances import StepDisturbance
+from auvtrack.model.references import SumOfSines
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Initial, Scenario, Settings, simulate
+from auvtrack.model.vehicle import Coefficients
 
 UNLIMITED = Rudders(limit_deg=math.inf)
 

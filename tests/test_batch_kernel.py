@@ -14,16 +14,16 @@ import warnings
 import numpy as np
 import pytest
 
-from auvtrack.actuators import Rudders
-from auvtrack.campaign.batch import simulate_batch
-from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
+from auvtrack.model.actuators import Rudders
+from auvtrack.engine.batch import simulate_batch
+from auvtrack.control.laws import AdaptiveComputedTorque, ComputedTorque, SlidingMode
 from auvtrack.core import JIT_OPTIONS
-from auvtrack.currents import Current
-from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
-from auvtrack.references import SumOfSines
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Scenario, Settings, simulate
-from auvtrack.vehicle import Coefficients
+from auvtrack.model.currents import Current
+from auvtrack.model.disturbances import ParameterVariation, SensorNoise, StepDisturbance
+from auvtrack.model.references import SumOfSines
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Scenario, Settings, simulate
+from auvtrack.model.vehicle import Coefficients
 
 WRONG = Coefficients().scaled({"Y_v": 1.3, "N_r": 0.7, "Y_delta_s": 1.2})
 SHARE = 4
@@ -112,7 +112,7 @@ def test_runs_sharing_a_reference_table_equal_simulate():
     """Runs with the same reference at the same step read it from one table: runs of two
     references side by side, runs restarted part-way (at other steps than their
     neighbours), and one call longer than the table (``core.sim.TABLE_STEPS``)."""
-    from auvtrack.campaign.batch import BatchSimulation
+    from auvtrack.engine.batch import BatchSimulation
     from auvtrack.core import sim
     law = LAWS["computed_torque"]
     settings = Settings(t_final=1.5 * sim.TABLE_STEPS * 1e-3, dt=1e-3, save_every=97)
@@ -149,7 +149,7 @@ def test_no_fast_math_and_no_vector_math_library():
 
 def test_thread_count_is_set_for_the_call_and_restored():
     import numba
-    from auvtrack.campaign.batch import numba_threads
+    from auvtrack.engine.batch import numba_threads
     before = numba.get_num_threads()
     for workers in (1, before, None):
         with numba_threads(workers) as n:

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 GCC = shutil.which("gcc")

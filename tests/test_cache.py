@@ -20,7 +20,7 @@ from typing import ClassVar
 
 from numba import njit
 
-from auvtrack.controllers import ComputedTorque, Kernels
+from auvtrack.control.laws import ComputedTorque, Kernels
 from auvtrack.core import controllers as kc
 
 
@@ -39,9 +39,9 @@ class MyLaw(ComputedTorque):
 
 RUN = '''
 import json, sys
-from auvtrack.controllers import ComputedTorque
+from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import sim
-from auvtrack.simulate import Scenario, Settings, simulate
+from auvtrack.engine.simulate import Scenario, Settings, simulate
 law = ComputedTorque() if sys.argv[1:] == ["builtin"] else __import__("mylaw").MyLaw()
 r = simulate(Scenario(controller=law, settings=Settings(t_final=0.05, save_every=10)))
 st = getattr(sim.advance, "stats", None)  # None: NUMBA_DISABLE_JIT (a plain function)
@@ -72,8 +72,8 @@ def test_a_users_law_loads_from_the_cache_in_a_new_process(tmp_path):
 def test_disable_jit_runs_the_same_loop_in_python(tmp_path):
     """Pure Python (no compilation at all): the built-in law and a user's copy of it give the
     compiled run's result (to rounding: libm and numpy may differ in the last bit)."""
-    from auvtrack.controllers import ComputedTorque
-    from auvtrack.simulate import Scenario, Settings, simulate
+    from auvtrack.control.laws import ComputedTorque
+    from auvtrack.engine.simulate import Scenario, Settings, simulate
     (tmp_path / "mylaw.py").write_text(USER_LAW)
     compiled = simulate(Scenario(controller=ComputedTorque(),
                                  settings=Settings(t_final=0.05, save_every=10)))
@@ -105,7 +105,7 @@ def test_the_compile_is_announced_once_and_a_cache_hit_says_nothing(tmp_path):
     compile (empty cache), nothing when the next process loads them from the cache."""
     from auvtrack.core import COMPILE_NOTICE
 
-    code = ("from auvtrack.simulate import Scenario, Settings, simulate; "
+    code = ("from auvtrack.engine.simulate import Scenario, Settings, simulate; "
             "simulate(Scenario(settings=Settings(t_final=0.05)))")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
     errs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
@@ -118,8 +118,8 @@ def test_a_batch_calls_the_rk4_loop_its_single_runs_compiled(tmp_path):
     """simulate, then simulate_batch of the same law, in a fresh process with an empty
     cache: one compiled ``_steps`` serves both (a second signature would compile the loop
     again, ~20 s, on every law's first batch)."""
-    code = ("import json; from auvtrack.simulate import Scenario, Settings, simulate; "
-            "from auvtrack.campaign.batch import simulate_batch; from auvtrack.core import sim; "
+    code = ("import json; from auvtrack.engine.simulate import Scenario, Settings, simulate; "
+            "from auvtrack.engine.batch import simulate_batch; from auvtrack.core import sim; "
             "sc = Scenario(settings=Settings(t_final=0.05)); simulate(sc); "
             "simulate_batch([sc, sc], workers=1); "
             "print(json.dumps([str(s) for s in sim._steps.overloads]))")
@@ -179,7 +179,7 @@ from typing import ClassVar
 from numba import njit
 
 import helpers
-from auvtrack.controllers import ComputedTorque, Kernels
+from auvtrack.control.laws import ComputedTorque, Kernels
 from auvtrack.core import controllers as kc
 
 

@@ -22,26 +22,28 @@ import pytest
 import xarray as xr
 
 import auvtrack
-from auvtrack.actuators import Rudders
+from auvtrack.model.actuators import Rudders
 from auvtrack.campaign import store
 from auvtrack.core.rng import NOISE_STREAM_VERSION
 from auvtrack.campaign import aggregate as agg
-from auvtrack.campaign import load_spec, paths, replay, run_campaign, simulate_batch
-from auvtrack.campaign import chunks, packing
+from auvtrack.campaign import load_spec, replay, run_campaign, simulate_batch
+from auvtrack.model import keys as paths
+from auvtrack.campaign import chunks
+from auvtrack.engine import packing
 from auvtrack.campaign import run as campaign_run
-from auvtrack.campaign.batch import stack_inputs
-from auvtrack.campaign.distributions import uniforms
-from auvtrack.campaign.progress import Progress
-from auvtrack.campaign.spec import from_data
+from auvtrack.engine.batch import stack_inputs
+from auvtrack.model.distributions import uniforms
+from auvtrack.engine.progress import Progress
+from auvtrack.config.spec import from_data
 from auvtrack.campaign.store import read_netcdf
 from auvtrack.cli import main
-from auvtrack.config import ConfigError
-from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
-from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
-from auvtrack.references import Sine, SumOfSines, Waypoints
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Initial, KernelInputs, Scenario, Settings, simulate
-from auvtrack.vehicle import Coefficients, CrossflowDrag, Vehicle
+from auvtrack.schema import ConfigError
+from auvtrack.control.laws import AdaptiveComputedTorque, ComputedTorque, SlidingMode
+from auvtrack.model.disturbances import ParameterVariation, SensorNoise, StepDisturbance
+from auvtrack.model.references import Sine, SumOfSines, Waypoints
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Initial, KernelInputs, Scenario, Settings, simulate
+from auvtrack.model.vehicle import Coefficients, CrossflowDrag, Vehicle
 
 SPEC = """
 name = "t"
@@ -197,7 +199,7 @@ def test_the_draw_stream_is_the_one_recorded_campaigns_were_made_with():
     """Values of the counter-based uniforms as they were first computed (a change of the
     stream would change every stored campaign's inputs); the table of many quantities at
     once gives each quantity's own row."""
-    from auvtrack.campaign.distributions import uniform_table
+    from auvtrack.model.distributions import uniform_table
     runs = np.array([0, 1, 2 ** 40 + 3, 2 ** 63 - 1], dtype=np.int64)
     want = [float.fromhex(h) for h in ("0x1.b478fb7fb35d3p-2", "0x1.bc57f66eeb274p-1",
                                       "0x1.3d0de39fa8d52p-1", "0x1.bc6bad59b33eap-3")]
@@ -396,7 +398,7 @@ def test_a_refused_draw_names_its_run_whichever_path_checks_it():
 
 def test_metric_table_is_metrics_from_of_each_run():
     from auvtrack.core import sim as core
-    from auvtrack.simulate import metric_table, metrics_from
+    from auvtrack.engine.simulate import metric_table, metrics_from
     rng = np.random.default_rng(3)
     n = 400
     acc = rng.normal(size=(n, core.N_METRICS)) * 10
@@ -414,7 +416,7 @@ def test_metric_table_is_metrics_from_of_each_run():
     for name, col in table.items():
         want = np.array([np.nan if m[name] is None else float(m[name]) for m in rows])
         np.testing.assert_array_equal(col, want, err_msg=name)  # bit for bit, NaN where None
-    from auvtrack.paths import Path as PathReference
+    from auvtrack.control.guidance import Path as PathReference
     path = PathReference(waypoints=((0.0, 0.0), (4.0, 0.0), (6.0, 2.0)), fillet_radius=0.5)
     acc[:, core.M_MAX_PROGRESS] = rng.random(n)
     table = metric_table(acc[:20], status[:20], t_end[:20], settings, path)
@@ -472,8 +474,8 @@ def test_initial_states_at_once_equal_initial_state_run_by_run():
 
 
 def test_design_numbers_are_computed_once_per_coefficient_set_bit_for_bit():
-    from auvtrack import controllers
-    from auvtrack.controllers import parameter_functions
+    from auvtrack.control import laws as controllers
+    from auvtrack.control.laws import parameter_functions
     from auvtrack.core import controllers as core_controllers
 
     def fresh(d):
@@ -713,7 +715,7 @@ def test_sweep_axes_that_set_one_value_are_refused(tmp_path, capsys, x, y, both)
 
 
 def test_the_spec_docstring_example_is_a_valid_spec():
-    from auvtrack.campaign import spec as spec_module
+    from auvtrack.config import spec as spec_module
 
     block = spec_module.__doc__.split("::\n\n", 1)[1].split("\n\nKeys of", 1)[0]
     spec = from_data(tomllib.loads(textwrap.dedent(block)), "docstring")
@@ -835,7 +837,7 @@ def test_progress_final_line_leaves_resumed_work_out_of_the_rate():
 
 
 def test_progress_off_a_terminal_logs_a_line_every_interval_of_long_work():
-    from auvtrack.campaign.progress import LOG_INTERVAL_S
+    from auvtrack.engine.progress import LOG_INTERVAL_S
     quiet, now = _Stream(tty=False), _Clock()
     with Progress(100, "mc", stream=quiet, timer=now) as p:
         for _ in range(10):  # 10 pieces of 10 runs, each taking half an interval

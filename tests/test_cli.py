@@ -48,7 +48,7 @@ def test_scenarios_lists_the_seed_studies(capsys):
 
 
 def test_builtin_scenarios_all_load():
-    from auvtrack.scenarios import builtin_names, load_scenario
+    from auvtrack.config.scenarios import builtin_names, load_scenario
     names = builtin_names()
     assert sum(n.startswith("seed-") for n in names) == 15
     assert {"baseline-lqr", "baseline-pid", "path-straight-los", "path-lawnmower-ilos",
@@ -237,7 +237,7 @@ def test_a_diverging_run_writes_finite_numbers_or_null(tmp_path, capsys):
     rows = (out / "timeseries.csv").read_text().splitlines()
     for row in rows[1:]:
         assert all(c == "" or math.isfinite(float(c)) for c in row.split(","))
-    from auvtrack import io
+    from auvtrack.config import files as io
     assert io.to_json({"a": float("inf"), "b": [float("nan")]}) == '{\n  "a": null,\n  "b": [\n    null\n  ]\n}\n'
     assert io.csv_text({"t": [0.0, 1.0, 2.0], "x": [1.0, float("inf"), float("nan")]}) == \
         "t,x\n0,1\n1,\n2,\n"
@@ -263,8 +263,8 @@ def test_each_warning_once_and_only_the_error_line_on_an_error(tmp_path, capsys)
 
 def test_metrics_json_records_provenance(tmp_path, capsys):
     from auvtrack import __version__
-    from auvtrack.provenance import content_hash
-    from auvtrack.scenarios import canonical_text, load_scenario
+    from auvtrack.config.provenance import content_hash
+    from auvtrack.config.scenarios import canonical_text, load_scenario
     records = []
     for lam in (4, 5):
         code, out, _ = run(["run", "--scenario", "seed-ct", "--set", "settings.t_final=0.5",
@@ -308,8 +308,8 @@ def test_a_distribution_kind_that_is_no_string_is_one_line(tmp_path, capsys, tab
 
 
 def test_run_progress_off_a_terminal_is_a_line_per_interval(monkeypatch, capsys):
-    from auvtrack import cli
-    from auvtrack.campaign.progress import LOG_INTERVAL_S
+    from auvtrack.cli import common as cli
+    from auvtrack.engine.progress import LOG_INTERVAL_S
     clock = [0.0]
     monkeypatch.setattr(cli.time, "monotonic", lambda: clock[0])
     with cli.run_progress(after_s=3.0) as progress:

@@ -14,15 +14,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvtrack.campaign.batch import simulate_batch
+from auvtrack.engine.batch import simulate_batch
 from auvtrack.cli import main
-from auvtrack.config import ConfigError
-from auvtrack.controllers import (BUILTIN, MEASUREMENT, REFERENCE, Controller, Kernels,
+from auvtrack.schema import ConfigError
+from auvtrack.control.laws import (BUILTIN, MEASUREMENT, REFERENCE, Controller, Kernels,
                                   controller_class, kernel)
 from auvtrack.core import controllers as kc
 from auvtrack.core import reference as kr
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Settings, simulate
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Settings, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -97,7 +97,7 @@ def test_entry_point_names_a_law(tmp_path, monkeypatch, user_module):
     dist = tmp_path / "site" / "my_laws-1.0.dist-info"
     dist.mkdir(parents=True)
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-laws\nVersion: 1.0\n")
-    (dist / "entry_points.txt").write_text(f"[auvtrack.controllers]\nmy-ct = {KIND}\n")
+    (dist / "entry_points.txt").write_text(f"[auvtrack.control.laws]\nmy-ct = {KIND}\n")
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     assert controller_class("my-ct") is user_module.MyComputedTorque
     sc = load_scenario(str(_write(tmp_path, USER_TOML.replace(KIND, "my-ct"))))
@@ -144,7 +144,7 @@ tail_max_error_y_L = 0.5
 coefficients.Y_v = {{dist = "normal", rel_std = 0.2}}
 initial.y = {{dist = "normal", mean = 0.0, std = 0.2}}
 """
-    builtin_scen = _write(tmp_path, (ROOT / "src/auvtrack/scenarios/seed-ct.toml").read_text(),
+    builtin_scen = _write(tmp_path, (ROOT / "src/auvtrack/data/scenarios/seed-ct.toml").read_text(),
                           "ct.toml")
     rows = {}
     for label, path in (("mine", scen), ("builtin", builtin_scen)):

@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack import twins
-from auvtrack.actuators import Rudders
-from auvtrack.controllers import (AdaptiveComputedTorque, ComputedTorque, SlidingMode,
+import twins
+from auvtrack.model.actuators import Rudders
+from auvtrack.control.laws import (AdaptiveComputedTorque, ComputedTorque, SlidingMode,
                                   SPRWarning, parameter_functions)
 from auvtrack.core import controllers as kc
 from auvtrack.core import rng
 from auvtrack.core import sim as ks
-from auvtrack.disturbances import ParameterVariation, StepDisturbance
-from auvtrack.references import Sine, SumOfSines, Waypoints
-from auvtrack.simulate import Initial, Scenario, Settings, simulate
-from auvtrack.vehicle import Coefficients, CrossflowDrag, Vehicle
+from auvtrack.model.disturbances import ParameterVariation, StepDisturbance
+from auvtrack.model.references import Sine, SumOfSines, Waypoints
+from auvtrack.engine.simulate import Initial, Scenario, Settings, simulate
+from auvtrack.model.vehicle import Coefficients, CrossflowDrag, Vehicle
 
 UNLIMITED = Rudders(limit_deg=math.inf)
 SEED_REF = SumOfSines.seed(2.0, 1.0, 2.0, "cos")  # §4.1: [2 sin t, cos 2t]
@@ -361,7 +361,7 @@ def test_quiet_channels_do_not_change_the_others_draws():
 
 
 def test_one_mixer_for_noise_and_campaign_inputs():
-    from auvtrack.campaign import distributions
+    from auvtrack.model import distributions
     z = np.array([0, 1, 2**63, 2**64 - 1], dtype=np.uint64)
     with np.errstate(over="ignore"):
         assert np.array_equal(distributions._mix(z), rng.mix64(z))
@@ -386,7 +386,7 @@ def test_filtered_accelerations_converge_to_ideal_measurement():
 
 
 def test_sensor_noise_is_seeded():
-    from auvtrack.disturbances import SensorNoise
+    from auvtrack.model.disturbances import SensorNoise
     noise = SensorNoise(psi_deg=0.5, y=0.01, seed=3)
     a, b, c = (simulate(scenario(ComputedTorque(), noise=n, t_final=2.0))
                for n in (noise, noise, dataclasses.replace(noise, seed=4)))

@@ -7,16 +7,17 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from auvtrack.controllers import ComputedTorque
-from auvtrack.config import ConfigError
+from auvtrack.control.laws import ComputedTorque
+from auvtrack.schema import ConfigError
 from auvtrack.core import currents as kc
 from auvtrack.core import vehicle as kv
-from auvtrack.currents import Current
-from auvtrack.references import SumOfSines
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Initial, Scenario, Settings, Simulation, simulate, simulate_batch
-from auvtrack.actuators import Rudders
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.currents import Current
+from auvtrack.model.references import SumOfSines
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.batch import simulate_batch
+from auvtrack.engine.simulate import Initial, Scenario, Settings, Simulation, simulate
+from auvtrack.model.actuators import Rudders
+from auvtrack.model.vehicle import load_vehicle
 
 PHYS = load_vehicle("seed-physical")
 FLOW = Current(speed_U=0.3, direction_deg=120.0)
@@ -135,7 +136,7 @@ def test_current_in_scenario_files_and_campaign_keys(tmp_path):
                      ("current.gust=1", "unknown key 'gust'")):
         with pytest.raises(ConfigError, match=msg):
             load_scenario("seed-ct", [bad])
-    from auvtrack.campaign import paths
+    from auvtrack.model import keys as paths
     moved = paths.apply(sc, {"current.speed_U": 0.3, "current.direction_deg": 45.0})
     assert moved.current.velocity_U() == pytest.approx((0.3 / math.sqrt(2), 0.3 / math.sqrt(2)))
     assert kc.N_CURRENT == moved.current.pack().size

@@ -14,8 +14,8 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 import auvtrack.envs as E  # noqa: E402
-from auvtrack import twins  # noqa: E402
-from auvtrack.config import ConfigError  # noqa: E402
+import twins  # noqa: E402
+from auvtrack.schema import ConfigError  # noqa: E402
 from auvtrack.envs import task as T  # noqa: E402
 from gymnasium.utils.env_checker import check_env, data_equivalence  # noqa: E402
 
@@ -29,7 +29,7 @@ CALM = ["rudders.limit_deg=30", "settings.t_final=4", "settings.max_error_y=50",
 
 
 def calm(*extra):
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.config.scenarios import load_scenario
 
     return load_scenario("seed-ct", CALM + list(extra))
 
@@ -193,7 +193,7 @@ NOISY_SPEC = {
 
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
 def test_vector_env_is_bit_identical_to_sync_vector_env(mode):
-    from auvtrack.campaign.spec import from_data
+    from auvtrack.config.spec import from_data
 
     spec = from_data(NOISY_SPEC, "noisy")
     n = 5
@@ -242,7 +242,7 @@ def _example():
 def test_policy_search_improves_on_the_zero_policy():
     import dataclasses
 
-    from auvtrack.python_law import simulate_python
+    from auvtrack.engine.python_loop import simulate_python
 
     tp = _example()
     # one thread: 16 small runs gain nothing from two, and lose much on a busy machine
@@ -326,8 +326,8 @@ ALL_DISTS_SPEC = {
 def test_task_draws_all_inputs_at_once_as_each_input_draws_alone(spec):
     """The task's draws (all inputs in one pass of ``uniform_table``) are each input's own
     ``uniforms`` sampled by its distribution, to the last bit."""
-    from auvtrack.campaign.distributions import uniforms
-    from auvtrack.campaign.spec import from_data
+    from auvtrack.model.distributions import uniforms
+    from auvtrack.config.spec import from_data
 
     task = T.load_task(spec=None if spec is None else from_data(spec, "all"))
     runs = np.array([0, 1, 7, 2 ** 40 + 3, 2 ** 63 - 1], dtype=np.int64)
@@ -344,8 +344,8 @@ def test_packed_episodes_are_the_monte_carlo_packing(spec):
     """The task's packing (its plan filled directly once probed, or packing's own call by
     call with a choice) and the episodes' blocks, gathered across refills and packed ahead,
     give campaign.packing's stacked inputs bit for bit."""
-    from auvtrack.campaign import packing
-    from auvtrack.campaign.spec import from_data
+    from auvtrack.engine import packing
+    from auvtrack.config.spec import from_data
 
     task = T.load_task(spec=None if spec is None else from_data(spec, "x"))
     assert (task._plan is None) == (spec is ALL_DISTS_SPEC)
@@ -404,8 +404,8 @@ def test_episodes_of_blocks_padded_differently_are_padded_as_packing_pads():
     """A choice between a bow and a both-rudders disturbance: seed 2's first episodes
     draw one disturbance row, seed 1's two; their rows, gathered together, are zero-padded
     as the Monte Carlo's packing pads them."""
-    from auvtrack.campaign import packing
-    from auvtrack.campaign.spec import from_data
+    from auvtrack.engine import packing
+    from auvtrack.config.spec import from_data
 
     spec = {"scenario": "seed-ct-dist10", "seed": 9,
             "set": ["rudders.limit_deg=30", "settings.t_final=2"],

@@ -15,8 +15,8 @@ from auvtrack import cli
 from auvtrack.feasibility import analyse, sine_map, slow_down, transient_demand
 from auvtrack.reproduce.inverse import SteadyState
 from auvtrack.reproduce.saturation import initial_rudders_deg
-from auvtrack.scenarios import load_scenario
-from auvtrack.vehicle import Coefficients
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.model.vehicle import Coefficients
 
 C = Coefficients()
 TABLE2 = ["reference.y=[{amplitude = 2.0, omega = OMEGA}]",
@@ -138,7 +138,7 @@ def test_shaped_scenario_is_feasible_in_the_cli_numbers():
 
 def test_study_rms_against_the_original_matches_the_run_metrics_when_unshaped():
     from auvtrack.feasibility.study import BeyondOptions, quiet_load, run_mode
-    from auvtrack.simulate import simulate
+    from auvtrack.engine.simulate import simulate
 
     sc = quiet_load("seed-sliding")
     row = run_mode(sc, "unlimited", BeyondOptions(save_every=1))

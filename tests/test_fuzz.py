@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from auvtrack.cli import main
-from auvtrack.scenarios import builtin_dir, builtin_names
+from auvtrack.config.scenarios import builtin_dir, builtin_names
 
 SHORT = dict(deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 FAST = settings(max_examples=30, **SHORT)
@@ -172,8 +172,8 @@ def assert_clean(code: int, out: str, err: str, folder: Path | None = None) -> N
 def too_long(path: Path, extra=()) -> bool:
     """Whether a valid scenario would run longer than the fuzz allows (then only its
     validation is checked)."""
-    from auvtrack.config import ConfigError
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.schema import ConfigError
+    from auvtrack.config.scenarios import load_scenario
     try:
         with contextlib.redirect_stderr(io.StringIO()):
             import warnings

@@ -6,13 +6,13 @@ import control
 import numpy as np
 import pytest
 
-from auvtrack.baselines import LQR
-from auvtrack.disturbances import StepDisturbance
+from auvtrack.control.baselines import LQR
+from auvtrack.model.disturbances import StepDisturbance
 from auvtrack.interop import closed_loop_system, plant_system
-from auvtrack.references import SumOfSines
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Scenario, simulate
-from auvtrack.vehicle import Coefficients
+from auvtrack.model.references import SumOfSines
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Scenario, simulate
+from auvtrack.model.vehicle import Coefficients
 
 
 def test_plant_linearization_is_eqs_21_22():
@@ -45,7 +45,7 @@ def test_plant_at_a_different_speed_scales_as_u_and_u_squared():
 def test_plant_in_a_constant_current_drifts_with_it_at_rest():
     """Rudders at zero from rest: v and r stay zero (no load acts), and the vehicle moves at
     (u + cx, cy) over ground, the closed form of Eqs. (23)-(25) with the current added."""
-    from auvtrack.currents import Current
+    from auvtrack.model.currents import Current
     cur = Current(speed_U=0.2, direction_deg=45.0)
     cx, cy = cur.velocity_U()
     t = np.linspace(0.0, 10.0, 101)
@@ -60,7 +60,7 @@ def test_plant_in_a_constant_current_drifts_with_it_at_rest():
 
 
 def test_plant_refuses_a_random_current():
-    from auvtrack.currents import Current
+    from auvtrack.model.currents import Current
     with pytest.raises(ValueError, match="plant_system: a Gauss-Markov current"):
         plant_system(current=Current(speed_U=0.2, speed_std_U=0.05))
 

@@ -2,10 +2,10 @@
 resolve every key alike and build equal scenarios."""
 import pytest
 
-from auvtrack import keys
-from auvtrack.campaign import paths
-from auvtrack.config import ConfigError
-from auvtrack.scenarios import load_scenario
+from auvtrack.model import keys
+from auvtrack.model import keys as paths
+from auvtrack.schema import ConfigError
+from auvtrack.config.scenarios import load_scenario
 
 CASES = [
     ("seed-ct-dist10", "u", 1.1),
@@ -29,7 +29,7 @@ CASES = [
 ]
 
 
-@pytest.mark.filterwarnings("ignore::auvtrack.controllers.SPRWarning")
+@pytest.mark.filterwarnings("ignore::auvtrack.control.laws.SPRWarning")
 @pytest.mark.parametrize("name,key,value", CASES, ids=[c[1] for c in CASES])
 def test_set_and_sweep_keys_build_the_same_scenario(name, key, value):
     base = load_scenario(name)

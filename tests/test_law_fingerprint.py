@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 
 from auvtrack.campaign.chunks import law_files, law_fingerprint
-from auvtrack.campaign.spec import load_spec
+from auvtrack.config.spec import load_spec
 from auvtrack.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
 HELPERS = '''
-from auvtrack.controllers import kernel
+from auvtrack.control.laws import kernel
 from auvtrack.core import controllers as kc
 
 
@@ -27,7 +27,7 @@ def servo(ref, ey, eyd, ep, epd, lam1, lam2):
 '''
 
 KERNELS = '''
-from auvtrack.controllers import kernel
+from auvtrack.control.laws import kernel
 from auvtrack.core import controllers as kc
 from fp_helpers import servo
 
@@ -43,7 +43,7 @@ LAW = '''
 from dataclasses import dataclass
 from typing import ClassVar
 
-from auvtrack.controllers import ComputedTorque, Kernels
+from auvtrack.control.laws import ComputedTorque, Kernels
 from fp_kernels import command
 
 SCALE = {scale}

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from auvtrack.cli import main
-from auvtrack.currents import Current
+from auvtrack.model.currents import Current
 from auvtrack.maneuvers import Maneuver, turning_circle, zigzag
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.vehicle import load_vehicle
 
 VEH = load_vehicle("seed-physical")
 FLOW = Current(speed_U=0.1, direction_deg=60.0)

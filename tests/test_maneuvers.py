@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from auvtrack.cli import main
 from auvtrack.maneuvers import Maneuver, rudder_command, steady_state_linear, turning_circle, zigzag
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.vehicle import load_vehicle
 
 
 def linear(name):

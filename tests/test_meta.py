@@ -42,7 +42,7 @@ def test_user_facing_text_speaks_of_the_seed_and_auvtrack_not_of_issues():
 
 
 def test_user_facing_angles_carry_units():
-    from auvtrack.simulate import REFERENCE_COLUMNS, RUDDER_COLUMNS, STATE_COLUMNS
+    from auvtrack.engine.simulate import REFERENCE_COLUMNS, RUDDER_COLUMNS, STATE_COLUMNS
     for col in (*STATE_COLUMNS, *REFERENCE_COLUMNS, *RUDDER_COLUMNS):
         if "psi" in col or "delta" in col or col.startswith("r_"):
             assert "_deg" in col, col

@@ -10,10 +10,11 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from auvtrack.actuators import Rudders  # noqa: E402
-from auvtrack.config import ConfigError  # noqa: E402
-from auvtrack.nmpc import (NMPC, SOLVED, NMPCController, load_nmpc_scenario,  # noqa: E402
-                           run_nmpc)
+from auvtrack.model.actuators import Rudders  # noqa: E402
+from auvtrack.schema import ConfigError  # noqa: E402
+from auvtrack.config.scenarios import load_nmpc_scenario  # noqa: E402
+from auvtrack.control.nmpc import NMPC, SOLVED, NMPCController  # noqa: E402
+from auvtrack.engine.nmpc_loop import run_nmpc  # noqa: E402
 
 TOL = 1e-6
 
@@ -66,7 +67,7 @@ def test_a_failed_solve_is_a_verdict_not_a_silent_hold():
 def test_prediction_model_matches_the_compiled_plant():
     """One interval planned by CasADi's RK4 of Eqs. (21)-(25) against the compiled plant
     run with the same held command (no disturbance, exact model)."""
-    from auvtrack.simulate import Simulation
+    from auvtrack.engine.simulate import Simulation
 
     sc, cfg = short(0.1)
     cfg = dataclasses.replace(cfg, substeps=20)
@@ -112,7 +113,7 @@ def test_ctrl_c_during_a_solve_is_an_interrupt_not_a_failed_solve():
     import os
     import signal
 
-    from auvtrack.nmpc import deferred_interrupt
+    from auvtrack.control.nmpc import deferred_interrupt
 
     before = signal.getsignal(signal.SIGINT)
     with deferred_interrupt() as pending:
@@ -125,7 +126,7 @@ def test_cli_runs_an_nmpc_scenario_file(tmp_path, capsys):
     import json
 
     from auvtrack import cli
-    from auvtrack.nmpc import builtin_path
+    from auvtrack.control.nmpc import builtin_path
 
     text = builtin_path("baseline-nmpc").read_text().replace("t_final = 30", "t_final = 0.3")
     f = tmp_path / "short.toml"
@@ -143,8 +144,8 @@ def test_cli_runs_an_nmpc_scenario_file(tmp_path, capsys):
 def test_nmpc_law_through_the_plain_python_path_gives_the_same_run():
     """``simulate_python`` with :class:`NMPCLaw` (preview from the reference view, previous
     input from the rudder positions) against ``run_nmpc``'s own loop: the same commands."""
-    from auvtrack.nmpc import NMPCLaw, NMPCSolveFailed
-    from auvtrack.python_law import simulate_python
+    from auvtrack.control.nmpc import NMPCLaw, NMPCSolveFailed
+    from auvtrack.engine.python_loop import simulate_python
 
     sc, cfg = short(0.5)
     law = NMPCLaw(cfg)

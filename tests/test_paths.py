@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.actuators import Rudders
-from auvtrack.controllers import AdaptiveComputedTorque, ComputedTorque, SlidingMode
+from auvtrack.model.actuators import Rudders
+from auvtrack.control.laws import AdaptiveComputedTorque, ComputedTorque, SlidingMode
 from auvtrack.core import guidance as kg
-from auvtrack.currents import Current
-from auvtrack.heading import HeadingComputedTorque
-from auvtrack.paths import Lawnmower, Path, min_turn_radius, steady_turn_rudders_deg
-from auvtrack.simulate import Initial, Scenario, Settings, simulate
-from auvtrack.vehicle import Coefficients, load_vehicle
+from auvtrack.model.currents import Current
+from auvtrack.control.heading import HeadingComputedTorque
+from auvtrack.control.guidance import Lawnmower, Path, min_turn_radius, steady_turn_rudders_deg
+from auvtrack.engine.simulate import Initial, Scenario, Settings, simulate
+from auvtrack.model.vehicle import Coefficients, load_vehicle
 
 PHYSICAL = load_vehicle("seed-physical")  # the seed's vehicle, rudder derivatives per radian
 
@@ -190,14 +190,14 @@ def test_los_heading_derivatives_along_the_guided_motion(sigma):
 # --- figures and animation ----------------------------------------------------------
 
 def short_seed_run(t_final=3.0):
-    from auvtrack.scenarios import load_scenario
-    from auvtrack.simulate import simulate
+    from auvtrack.config.scenarios import load_scenario
+    from auvtrack.engine.simulate import simulate
     return simulate(load_scenario("seed-ct", [f"settings.t_final={t_final}"]))
 
 
 @pytest.mark.parametrize("psi", [0.0, 0.7, -2.5])
 def test_hull_outline_points_along_the_heading(psi):
-    from auvtrack.plotting import HULL_BEAM, hull_outline
+    from auvtrack.plotting.run import HULL_BEAM, hull_outline
     pts = hull_outline(3.0, -1.0, psi, length=2.0) - [3.0, -1.0]
     along = pts @ [math.cos(psi), math.sin(psi)]
     side = pts @ [-math.sin(psi), math.cos(psi)]
@@ -208,7 +208,7 @@ def test_hull_outline_points_along_the_heading(psi):
 
 def test_fin_trailing_edge_swings_to_minus_y_for_positive_rudder():
     """Lift towards +y (Y_δ > 0) needs the trailing edge turned to the -y side."""
-    from auvtrack.plotting import FIN_CHORD, fin
+    from auvtrack.plotting.run import FIN_CHORD, fin
     seg = fin(0.0, 0.0, 0.0, -0.5, 20.0)
     assert seg[0] == pytest.approx([-0.5, 0.0])
     tail = seg[1] - seg[0]
@@ -218,7 +218,7 @@ def test_fin_trailing_edge_swings_to_minus_y_for_positive_rudder():
 
 def test_top_down_panel_draws_track_and_path_with_equal_axes():
     import matplotlib.pyplot as plt
-    from auvtrack.plotting import N_HULLS, draw_top_down
+    from auvtrack.plotting.run import N_HULLS, draw_top_down
     r = short_seed_run()
     fig, ax = plt.subplots()
     draw_top_down(ax, r)
@@ -233,7 +233,7 @@ def test_top_down_panel_draws_track_and_path_with_equal_axes():
 
 def test_animation_gif_frames_show_hull_and_rudders(tmp_path):
     from PIL import Image
-    from auvtrack.plotting import animate
+    from auvtrack.plotting.run import animate
     r = short_seed_run()
     out = tmp_path / "run.gif"
     assert animate(r, out, n_frames=12) == 12
@@ -254,7 +254,7 @@ def test_cli_animate(tmp_path, capsys, monkeypatch):
     assert gif.read_bytes()[:6] == b"GIF89a"
     assert f"wrote {gif}" in capsys.readouterr().out
     for name, message in (("a.avi", "give a .gif or .mp4"), ("b.mp4", "mp4 needs ffmpeg")):
-        monkeypatch.setattr("auvtrack.plotting.ffmpeg_exe", lambda: None)
+        monkeypatch.setattr("auvtrack.plotting.run.ffmpeg_exe", lambda: None)
         assert main([*base, "--animate", str(tmp_path / name)]) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
@@ -267,7 +267,7 @@ def test_animation_mp4_decodes_to_the_frames_drawn(tmp_path):
     levels of the same frame of the GIF (two encoders of one drawing)."""
     import subprocess
     from PIL import Image
-    from auvtrack.plotting import animate, ffmpeg_exe
+    from auvtrack.plotting.run import animate, ffmpeg_exe
     exe = ffmpeg_exe()
     if exe is None:
         pytest.skip("no ffmpeg: neither on the PATH nor imageio-ffmpeg (the video extra)")
@@ -422,7 +422,7 @@ def test_fully_actuated_computed_torque_meets_a_cross_current_by_sideslip():
 
 
 def test_path_metrics_agree_with_the_saved_series():
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.config.scenarios import load_scenario
     r = simulate(load_scenario("path-straight-los", ["settings.save_every=1"]))
     m, tab = r.metrics, r.table()
     e, s = tab["cross_track_error_L"], tab["along_track_L"]
@@ -442,7 +442,7 @@ def test_path_metrics_agree_with_the_saved_series():
                                   "path-straight-seed-ct"])
 def test_builtin_path_scenarios(name):
     """Each finishes its path within the rudder limit, every waypoint passed, on track."""
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.config.scenarios import load_scenario
     sc = load_scenario(name)
     r = simulate(sc)
     m = r.metrics
@@ -456,8 +456,8 @@ def test_builtin_path_scenarios(name):
 
 
 def test_batch_runs_paths_as_single_runs_do():
-    from auvtrack.scenarios import load_scenario
-    from auvtrack.simulate import simulate_batch
+    from auvtrack.config.scenarios import load_scenario
+    from auvtrack.engine.batch import simulate_batch
     scs = [load_scenario("path-straight-los"),
            load_scenario("path-straight-los", ["initial.y=-1.5", "reference.guidance=ilos"]),
            load_scenario("path-lawnmower-ilos")]
@@ -521,7 +521,7 @@ def test_monte_carlo_on_a_path_with_cross_track_failure_bounds(tmp_path):
     """Path metrics are campaign metrics: a run fails when its tail cross-track error passes
     the bound, and each run is its scenario simulated alone (initial state drawn per run)."""
     from auvtrack.campaign.run import replay, run_campaign
-    from auvtrack.campaign.spec import METRIC_NAMES, load_spec
+    from auvtrack.config.spec import METRIC_NAMES, load_spec
     assert {"tail_max_cross_track_error_L", "time_to_finish_T"} <= set(METRIC_NAMES)
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text('''
@@ -565,8 +565,8 @@ def test_guidance_kernels_cite_what_they_implement():
 
 
 def test_python_laws_refuse_paths():
-    from auvtrack.python_law import simulate_python
-    from auvtrack.scenarios import load_scenario
+    from auvtrack.engine.python_loop import simulate_python
+    from auvtrack.config.scenarios import load_scenario
     with pytest.raises(ValueError, match="follow a path with a compiled law"):
         simulate_python(load_scenario("path-straight-los"), lambda *a: (0.0, 0.0), 0.1)
 
@@ -574,7 +574,7 @@ def test_python_laws_refuse_paths():
 def test_a_path_in_si_units():
     """With units = "si" the waypoints, fillet radius, lookahead and the pattern's lengths are
     metres (L = 5.3 m for seed-physical) and the integral gain m/s (U = 1.5 m/s)."""
-    from auvtrack.scenarios import from_mapping
+    from auvtrack.config.scenarios import from_mapping
     base = {"vehicle": "seed-physical", "settings": {"units": "si"},
             "controller": {"kind": "heading_computed_torque"}}
     sc = from_mapping({**base, "reference": {
@@ -644,7 +644,7 @@ def test_line_of_sight_drives_the_heading_lqr_at_its_linearized_rate():
     """LOS + heading LQR (K from python-control), small errors: e decays as e^(-σt) with σ
     the slowest pole of the linearized loop (independent: the matrix built from Eqs.
     21-25, the gains and the LOS angle), to 1e-3, near u/Δ."""
-    from auvtrack.heading import HeadingLQR
+    from auvtrack.control.heading import HeadingLQR
     c, delta = PHYSICAL.coefficients, 10.0
     law = HeadingLQR(design=c)
     k = law.design_gains()[0].ravel()
@@ -672,7 +672,7 @@ def test_heading_pid_under_los_and_ilos_in_a_cross_current(velocity):
     """Heading PID: its integral removes the steady heading error whatever sway it measures,
     so proportional LOS settles at e = Δ tan β (β = asin(V/u), the crab angle) in both
     measurement modes; ILOS drives the tail's |e| below 1e-3 L."""
-    from auvtrack.heading import HeadingPID
+    from auvtrack.control.heading import HeadingPID
     delta, speed = 4.0, 0.1
     cur = Current(speed_U=speed, direction_deg=90.0, velocity=velocity)
     law = HeadingPID(design=PHYSICAL.coefficients)
@@ -693,7 +693,7 @@ def test_heading_pid_error_obeys_its_third_order_polynomial():
     """On the exact model the heading PID gives ψ̃''' + k_d ψ̃̈ + k_p ψ̃̇ + k_i ψ̃ = 0: with
     the path's tangent as reference (a leg, LOS far ahead: Δ huge) ψ̃ is the solution of that
     linear ODE from ψ̃(0), ψ̃'(0) = 0, ψ̃''(0) from the law at t = 0 (scipy DOP853)."""
-    from auvtrack.heading import HeadingPID
+    from auvtrack.control.heading import HeadingPID
     law = HeadingPID(kp=3.0, ki=1.0, kd=3.0, design=PHYSICAL.coefficients)
     path = Path(waypoints=((0, 0), (200, 0)), guidance="los", lookahead=1e9)
     r = simulate(path_scenario(law, path, Initial(psi_deg=10.0), t_final=10.0))
@@ -709,8 +709,8 @@ def test_snapshot_of_a_path_run_is_what_the_law_sees():
     leg along x) and the guidance's reference: ψ_d - χ_p = -atan(e/Δ) (proportional LOS),
     ψ̇_d = -Δ ė/(Δ² + e²), the same reference the run saves at that step."""
     from auvtrack.core import controllers as kc
-    from auvtrack.scenarios import load_scenario
-    from auvtrack.simulate import Simulation
+    from auvtrack.config.scenarios import load_scenario
+    from auvtrack.engine.simulate import Simulation
     sc = load_scenario("path-straight-los", ["settings.save_every=1", "current.speed_U=0.1",
                                              "current.direction_deg=60"])
     saved = simulate(sc)

@@ -6,9 +6,9 @@ import json
 import pytest
 
 from auvtrack.campaign import load_spec
-from auvtrack.campaign.figures import rudder_note
+from auvtrack.plotting.campaign import rudder_note
 from auvtrack.cli import main
-from auvtrack.simulate import simulate
+from auvtrack.engine.simulate import simulate
 
 PHYSICAL = ["montecarlo-physical-computed-torque", "montecarlo-physical-adaptive",
             "montecarlo-physical-sliding"]
@@ -29,7 +29,7 @@ def test_physical_spec_reference_is_within_the_limit_and_mostly_stable(tmp_path,
     assert a["verdicts"]["stable"] >= 12
 
 
-@pytest.mark.filterwarnings("ignore::auvtrack.controllers.SPRWarning")
+@pytest.mark.filterwarnings("ignore::auvtrack.control.laws.SPRWarning")
 def test_campaign_figure_says_the_rudder_limit():
     perf = {"performance_over_non_failed_runs": {"max_abs_rudder_cmd_deg": {"n": 3,
                                                                             "max": 231.4}}}

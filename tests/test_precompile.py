@@ -1,4 +1,4 @@
-"""Compiling kernels in two processes into one disk cache (``auvtrack.precompile``): numba's
+"""Compiling kernels in two processes into one disk cache (``auvtrack.engine.precompile``): numba's
 cache index stays whole under concurrent saves, what the helper compiled is loaded (not
 compiled again) by the caller, with bit-for-bit the same results, and the helper does not
 outlive its parent. Evidence from numba's counters and the cache files, not from timings."""
@@ -53,9 +53,9 @@ def test_concurrent_saves_keep_every_entry_with_its_own_data(tmp_path):
 RUN = '''
 import json, sys, warnings
 from auvtrack.core import sim
-from auvtrack.precompile import precompile
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
+from auvtrack.engine.precompile import precompile
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
 warnings.simplefilter("ignore")
 names = ["seed-ct", "seed-sliding"]
 scenarios = [load_scenario(n, ["settings.t_final=0.2"]) for n in names]

@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from auvtrack.actuators import Rudders
-from auvtrack.python_law import (DEFAULT_CONTROL_PERIOD, Actuators, LawError, Measurement,
-                                 ReferenceView, simulate_python)
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Settings, simulate
+from auvtrack.model.actuators import Rudders
+from auvtrack.control.python_law import (DEFAULT_CONTROL_PERIOD, Actuators, LawError, Measurement,
+                                         ReferenceView)
+from auvtrack.engine.python_loop import simulate_python
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Settings, simulate
 
 
 class PythonComputedTorque:

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from auvtrack.controllers import SPRWarning
+from auvtrack.control.laws import SPRWarning
 from auvtrack.maneuvers import linear_turn, steady_state_linear
 from auvtrack.reproduce import model_report
 from auvtrack.reproduce.report import Paragraph
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()

@@ -26,10 +26,10 @@ from auvtrack.reproduce.report import (Figure, Paragraph, Section, Table, render
                                        render_markdown)
 from auvtrack.reproduce.saturation import initial_rudders_deg, on_trajectory_check
 from auvtrack.reproduce.seed import SEED_TABLE2, table1_reference
-from auvtrack.controllers import SPRWarning
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
-from auvtrack.vehicle import Coefficients
+from auvtrack.control.laws import SPRWarning
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
+from auvtrack.model.vehicle import Coefficients
 
 C = Coefficients()
 

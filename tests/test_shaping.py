@@ -13,15 +13,15 @@ import warnings
 import numpy as np
 import pytest
 
-from auvtrack import shaping
-from auvtrack.config import ConfigError
-from auvtrack.references import ShapedReference, Shaping, SumOfSines, Waypoints
+from auvtrack.model import shaping
+from auvtrack.schema import ConfigError
+from auvtrack.model.references import ShapedReference, Shaping, SumOfSines, Waypoints
 from auvtrack.reproduce.inverse import SteadyState, table2_reference
-from auvtrack.controllers import ComputedTorque
+from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import controllers as kc
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Initial, simulate
-from auvtrack.vehicle import Coefficients
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Initial, simulate
+from auvtrack.model.vehicle import Coefficients
 
 C = Coefficients()
 WAYPOINTS = Waypoints(t=(0.0, 6.0, 12.0, 20.0), y=(0.0, 1.5, -1.0, 0.5),

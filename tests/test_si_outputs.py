@@ -8,7 +8,7 @@ import pytest
 from auvtrack.campaign import load_spec, run_campaign
 from auvtrack.campaign.store import read_netcdf
 from auvtrack.cli import main
-from auvtrack.vehicle import load_vehicle
+from auvtrack.model.vehicle import load_vehicle
 
 V = load_vehicle("seed-physical")
 L, T = V.length_m, V.time_unit_s

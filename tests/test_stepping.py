@@ -15,15 +15,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import auvtrack.simulate as simulate_module
-from auvtrack.actuators import Rudders
-from auvtrack.campaign.batch import BatchSimulation, simulate_batch
-from auvtrack.controllers import ComputedTorque
+import auvtrack.engine.simulate as simulate_module
+from auvtrack.model.actuators import Rudders
+from auvtrack.engine.batch import BatchSimulation, simulate_batch
+from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import sim as core
 from auvtrack.core import rng
-from auvtrack.disturbances import ParameterVariation, SensorNoise, StepDisturbance
-from auvtrack.references import SumOfSines
-from auvtrack.simulate import Scenario, Settings, Simulation, simulate
+from auvtrack.model.disturbances import ParameterVariation, SensorNoise, StepDisturbance
+from auvtrack.model.references import SumOfSines
+from auvtrack.engine.simulate import Scenario, Settings, Simulation, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 WRONG = ComputedTorque(lam=(3.0, 4.0)).design.scaled({"Y_v": 1.3, "N_r": 0.7})

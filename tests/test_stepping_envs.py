@@ -3,10 +3,10 @@ import dataclasses
 
 import numpy as np
 
-from auvtrack.campaign.batch import BatchSimulation
+from auvtrack.engine.batch import BatchSimulation
 from auvtrack.core import sim as ks
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Initial, Settings, Simulation, simulate
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Initial, Settings, Simulation, simulate
 
 
 def _diverging():
@@ -80,7 +80,7 @@ def test_batch_snapshot_and_packed_reset_equal_single_runs():
     batch snapshot (one scratch for all runs) is each run's own snapshot, and leaves the
     runs as they were; a reset on packed inputs (a larger disturbance table: regrouped)
     equals one on the scenario."""
-    from auvtrack.campaign.batch import stack_inputs
+    from auvtrack.engine.batch import stack_inputs
 
     sc = load_scenario("seed-ct-var10", [
         "noise.y=0.01", "noise.psi_deg=0.3", "settings.control_period=0.01",

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from auvtrack import units
+from auvtrack.model import units
 from auvtrack.cli import main
-from auvtrack.config import ConfigError
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import simulate
-from auvtrack.vehicle import load_vehicle
+from auvtrack.schema import ConfigError
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import simulate
+from auvtrack.model.vehicle import load_vehicle
 
 V = load_vehicle("seed-physical")
 L, U = V.length_m, V.speed_m_per_s

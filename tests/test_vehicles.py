@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from auvtrack.cli import main
-from auvtrack.config import ConfigError
-from auvtrack.controllers import ComputedTorque
-from auvtrack.scenarios import load_scenario
-from auvtrack.simulate import Scenario, simulate
-from auvtrack.vehicle import (COEFFICIENT_NAMES, RUDDER_DERIVATIVES, Vehicle, library_names,
+from auvtrack.schema import ConfigError
+from auvtrack.control.laws import ComputedTorque
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Scenario, simulate
+from auvtrack.model.vehicle import (COEFFICIENT_NAMES, RUDDER_DERIVATIVES, Vehicle, library_names,
                               load_vehicle)
 
 

@@ -6,7 +6,7 @@ from auvtrack.cli import main
 
 
 def run() -> None:
-    """The ``auvtrack`` command: :func:`auvtrack.cli.main`, then exit at once. Every output
+    """The ``auvtrack`` command: :func:`auvtrack.cli`, then exit at once. Every output
     is closed and on disk by then; the teardown of the numerical libraries (numba, LLVM,
     netCDF, matplotlib) would otherwise keep a finished or interrupted command alive for
     seconds."""

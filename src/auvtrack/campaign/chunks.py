@@ -41,26 +41,23 @@ import numpy as np
 import xarray as xr
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
-from .. import provenance
-from ..core import global_names, sim as core
-from ..core.reference import N_REF
-from ..simulate import (_REF_SCALE, _STATE_SCALE, REFERENCE_COLUMNS, RUDDER_COLUMNS,
+from auvtrack.config import provenance
+from auvtrack.core import global_names, sim as core
+from auvtrack.core.reference import N_REF
+from auvtrack.engine.simulate import (_REF_SCALE, _STATE_SCALE, REFERENCE_COLUMNS, RUDDER_COLUMNS,
                         STATE_COLUMNS, KernelInputs, PieceSizer, Scenario, Settings,
                         allocate_outputs, allocate_states, metric_table)
-from . import packing
-from .batch import balanced, group_key, numba_threads
-from .spec import METRIC_NAMES, CampaignSpec, from_transport
+from auvtrack.engine import packing
+from auvtrack.engine.batch import balanced, group_key, numba_threads
+from auvtrack.config.spec import METRIC_NAMES, CampaignSpec, from_transport
 
 FORMAT = "auvtrack-campaign-3"
 CONVENTIONS = "CF-1.10"
 SIGNALS = ("x_L", "y_L", "psi_deg", "v_U", "r_deg_per_T", "y_d_L", "psi_d_deg", "error_y_L",
            "error_psi_deg", "delta_s_cmd_deg", "delta_b_cmd_deg", "delta_s_deg", "delta_b_deg")
 # Modules whose source decides the numbers: chunks computed by other code are not mixed in.
-_CODE = ("simulate.py", "controllers.py", "disturbances.py", "vehicle.py", "references.py",
-         "actuators.py", "scenarios.py", "config.py", "keys.py", "campaign/batch.py",
-         "campaign/spec.py",
-         "campaign/distributions.py", "campaign/paths.py", "campaign/packing.py",
-         "campaign/chunks.py")
+_CODE = ("schema.py", "config/scenarios.py", "config/spec.py", "campaign/chunks.py")
+_CODE_FOLDERS = ("core", "model", "control", "engine")  # every module of these, by path
 
 
 @functools.lru_cache(maxsize=1)
@@ -69,8 +66,9 @@ def code_fingerprint() -> str:
     equal fingerprints compute equal numbers."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
-    core_files = sorted(str(p.relative_to(root)) for p in (root / "core").glob("*.py"))
-    for rel in (*core_files, *_CODE):
+    folders = sorted(str(p.relative_to(root)) for d in _CODE_FOLDERS
+                     for p in (root / d).glob("*.py"))
+    for rel in (*folders, *_CODE):
         h.update(rel.encode())
         h.update((root / rel).read_bytes())
     return h.hexdigest()[:16]
@@ -316,6 +314,11 @@ def results_dataset(spec: CampaignSpec, parts: list[xr.Dataset]) -> xr.Dataset:
     attrs.pop("run_stop", None)
     attrs["runs"] = spec.runs
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def choices_of(ds: xr.Dataset) -> dict[str, list[str]]:
+    """The labels of each choice input of a results Dataset (its ``choices`` attribute)."""
+    return json.loads(ds.attrs.get("choices", "{}"))
 
 
 def input_matrix(ds: xr.Dataset) -> np.ndarray:

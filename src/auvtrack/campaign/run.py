@@ -18,18 +18,18 @@ from typing import Callable
 import numpy as np
 import xarray as xr
 
-from .. import io
-from ..provenance import provenance
-from ..config import ConfigError
-from ..controllers import SPRWarning
-from . import aggregate as agg
-from . import store
-from .batch import thread_count
-from . import packing
-from .chunks import (SIGNALS, code_fingerprint, compute_chunk, input_matrix, input_variable,
+from auvtrack.config import files as io
+from auvtrack.config.provenance import provenance
+from auvtrack.schema import ConfigError
+from auvtrack.control.laws import SPRWarning
+from auvtrack.campaign import aggregate as agg
+from auvtrack.campaign import store
+from auvtrack.engine.batch import thread_count
+from auvtrack.engine import packing
+from auvtrack.campaign.chunks import (SIGNALS, choices_of, code_fingerprint, compute_chunk, input_matrix, input_variable,
                      law_fingerprint, results_dataset)
-from .progress import Progress
-from .spec import METRIC_NAMES, CampaignSpec
+from auvtrack.engine.progress import Progress
+from auvtrack.config.spec import METRIC_NAMES, CampaignSpec
 
 
 @dataclass(frozen=True)
@@ -259,10 +259,6 @@ def combine(spec: CampaignSpec, out: Path, computed: dict | None = None) -> xr.D
                                   for a, b in spec.chunks()])
 
 
-def choices_of(ds: xr.Dataset) -> dict[str, list[str]]:
-    return json.loads(ds.attrs.get("choices", "{}"))
-
-
 def aggregate_of(ds: xr.Dataset) -> dict:
     """The aggregate statistics of a results Dataset."""
     metrics = {m: ds[m].values for m in METRIC_NAMES}
@@ -318,8 +314,8 @@ def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset,
     the previous set is removed first and results.nc written last, so a folder never holds
     final files of two versions of the campaign side by side. Returns the aggregate and
     the Dataset written."""
-    from . import si
-    from .figures import campaign_figure
+    from auvtrack.campaign import si
+    from auvtrack.plotting.campaign import campaign_figure
 
     units = units or spec.base.settings.units
     if units == "si":
@@ -348,7 +344,7 @@ def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset,
 def replay(spec: CampaignSpec, run: int, save_every: int | None = None):
     """Run ``run`` of the campaign again, with its full time series (a ``Result`` whose
     scenario is named "NAME run RUN")."""
-    from .batch import simulate_batch
+    from auvtrack.engine.batch import simulate_batch
 
     if not 0 <= run < spec.runs:
         raise ConfigError(f"--replay {run}: the campaign has runs 0 .. {spec.runs - 1}")

@@ -15,9 +15,9 @@ import json
 import numpy as np
 import xarray as xr
 
-from .. import units as si
-from . import aggregate as agg
-from .chunks import _long_name, input_matrix, input_variable
+from auvtrack.model import units as si
+from auvtrack.campaign import aggregate as agg
+from auvtrack.campaign.chunks import _long_name, choices_of, input_matrix, input_variable
 
 
 def _scales(vehicle) -> tuple[float, float]:
@@ -109,7 +109,6 @@ def rename(value, names: dict):
 
 def aggregate(ds: xr.Dataset, spec, metric_names) -> dict:
     """The aggregate statistics of a normalized campaign Dataset, in SI."""
-    from .run import choices_of
 
     vehicle = spec.base.vehicle
     conv = {m: si.si_name(m, *_scales(vehicle)) for m in metric_names}

@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .. import io
-from ..config import ConfigError
-from ..core.rng import NOISE_STREAM_VERSION
-from .chunks import FORMAT
+from auvtrack.config import files as io
+from auvtrack.schema import ConfigError
+from auvtrack.core.rng import NOISE_STREAM_VERSION
+from auvtrack.campaign.chunks import FORMAT
 
 
 def _engine() -> str:

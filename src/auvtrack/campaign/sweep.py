@@ -14,16 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .. import units
-from ..config import ConfigError
-from ..controllers import SPRWarning
-from ..core import sim as core
-from ..simulate import Scenario
-from . import paths
-from .batch import simulate_batch, thread_count
-from .chunks import metric_columns
-from .progress import Progress
-from .spec import METRIC_NAMES
+from auvtrack.model import units
+from auvtrack.schema import ConfigError
+from auvtrack.control.laws import SPRWarning
+from auvtrack.core import sim as core
+from auvtrack.engine.simulate import Scenario
+from auvtrack.model import keys as paths
+from auvtrack.engine.batch import simulate_batch, thread_count
+from auvtrack.campaign.chunks import metric_columns
+from auvtrack.engine.progress import Progress
+from auvtrack.config.spec import METRIC_NAMES
 
 MAX_POINTS = 1_000_000
 

@@ -29,13 +29,12 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
 - no reference counting in the inner loop (``_nrt=False``, see ``sim``). Fallback: with
   reference counting (correct, slower).
 
-Saves to the disk cache are locked (``fcntl.flock`` on a file in the cache directory) and
+Saves to the disk cache are locked (``filelock`` on a file in the cache directory) and
 write an entry's code before the index that names it, so that several processes may compile
-kernels into one cache at once (``auvtrack.precompile``): numba alone reads the index, picks
+kernels into one cache at once (``auvtrack.engine.precompile``): numba alone reads the index, picks
 the next free data-file name and writes the index, then the code, so two processes could
 give two kernels one file, or a reader could load a file before it is written.
-:func:`cache_shared` says whether this holds here (POSIX, and numba with the internals
-above); where it does not, each process compiles alone.
+:func:`cache_shared` says whether this holds here (numba with the internals above); where it does not, each process compiles alone.
 """
 import contextlib
 import functools
@@ -47,10 +46,7 @@ import types
 import warnings
 from pathlib import Path
 
-try:
-    import fcntl
-except ImportError:  # not POSIX: saves stay numba's own (one process per cache at a time)
-    fcntl = None
+from filelock import FileLock
 
 # Must precede numba's first import (it decides on SVML then); see _check_svml otherwise.
 os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
@@ -190,7 +186,7 @@ def _features() -> dict:
                 and index_file is not None and hasattr(index_file, "_load_index")
                 and "_source_stamp" in index_file._load_index.__code__.co_names)
     nrt_ok = hasattr(options.DefaultOptions, "_nrt")
-    shared_ok = stamp_ok and fcntl is not None and all(
+    shared_ok = stamp_ok and all(
         hasattr(index_file, a) for a in ("_save_data", "_save_index", "_data_name", "save"))
     found = {"uuid": uuid_ok, "stamp": stamp_ok, "nrt": nrt_ok, "shared": shared_ok}
     for key, what in (("uuid", "settable dispatcher identities (the compile cache of kernels "
@@ -237,12 +233,8 @@ def cache_shared() -> bool:
 
 @contextlib.contextmanager
 def _cache_lock(directory):
-    with open(os.path.join(directory, CACHE_LOCK_NAME), "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+    with FileLock(os.path.join(directory, CACHE_LOCK_NAME)):
+        yield
 
 
 def _locked_save(cache_file, key, data):

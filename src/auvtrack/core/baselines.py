@@ -1,10 +1,10 @@
 """Baseline laws users compare against: LQR and a model-decoupled PID autopilot.
 
-Both are written against the public law interface of ``auvtrack.controllers`` (the same
+Both are written against the public law interface of ``auvtrack.control.laws`` (the same
 signatures as the seed's laws in ``core.controllers``) and reuse its model inversion.
 """
-from . import jit
-from .controllers import (A11, A12, A21, A22, G11, G12, G21, G22, MCOS, MR, MV, UD,
+from auvtrack.core import jit
+from auvtrack.core.controllers import (A11, A12, A21, A22, G11, G12, G21, G22, MCOS, MR, MV, UD,
                           invert_model, tracking_errors)
 import numpy as np
 

@@ -13,7 +13,7 @@ heading is computed once per evaluation), ``ref`` = [y_d, ẏ_d, ÿ_d, ψ_d, ψ�
 Tracking errors follow the seed's Eqs. (26)-(27): ỹ = y - y_d, ψ̃ = ψ - ψ_d.
 """
 import numpy as np
-from . import jit
+from auvtrack.core import jit
 
 # Measurement vector layout.
 MX, MY, MPSI, MV, MR, MYDOT, MCOS, MSIN = range(8)
@@ -22,7 +22,7 @@ N_SENSED = 6  # channels that carry sensor noise: x, y, ψ, v, r, ẏ
 
 # --- model inversion shared by computed torque and sliding control -------------
 # cp[0:4] = a11 a12 a21 a22 of the design model, cp[4:8] = the inverse of its b matrix
-# divided by u², cp[8] = u (see ``auvtrack.controllers`` for the packing).
+# divided by u², cp[8] = u (see ``auvtrack.control.laws`` for the packing).
 A11, A12, A21, A22, G11, G12, G21, G22, UD = range(9)
 
 

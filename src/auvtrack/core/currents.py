@@ -15,8 +15,8 @@ magnitude: a sample below zero flows toward β + 180°.
 """
 import numpy as np
 
-from . import jit
-from .rng import gaussian
+from auvtrack.core import jit
+from auvtrack.core.rng import gaussian
 
 # Parameter vector layout.
 CUR_SPEED, CUR_DIR, CUR_SPEED_STD, CUR_SPEED_TAU, CUR_DIR_STD, CUR_DIR_TAU, CUR_GROUND_V = range(7)

@@ -17,7 +17,7 @@ sway speed v through the water and forward speed u (Eqs. 23-25), with ψ_r = ψ 
 
 On a leg these are Eqs. (24)-(25) rotated by χ_p: e and ψ_r obey the seed's model with
 (y, ψ) → (e, ψ_r), which is what lets the seed's laws follow a path unchanged. ė and ṡ are
-over ground, as the laws measure ẏ (``auvtrack.currents``): the guidance takes the vehicle's
+over ground, as the laws measure ẏ (``auvtrack.model.currents``): the guidance takes the vehicle's
 velocity over ground from its navigation.
 
 Guidance kernels (one compiled function per kind, chosen like a controller's kernels) share
@@ -36,9 +36,9 @@ length travelled. :func:`guide_none` (time references) leaves everything as it i
 """
 import numpy as np
 
-from . import jit
-from .controllers import MCOS, MPSI, MR, MSIN, MV, MX, MY, MYDOT
-from .vehicle import PSI, X_POS, Y_POS
+from auvtrack.core import jit
+from auvtrack.core.controllers import MCOS, MPSI, MR, MSIN, MV, MX, MY, MYDOT
+from auvtrack.core.vehicle import PSI, X_POS, Y_POS
 
 # Segment row layout.
 SX, SY, SCHI, SKAPPA, SLEN, SS0 = range(6)

@@ -6,8 +6,8 @@ One combined rudder δ drives the rudders as (δs, δb) = δ (w_s, w_b); Eq. (29
 channel is not controlled: v evolves freely under Eq. (21). Kernel signatures as in
 ``core.controllers``.
 """
-from . import jit
-from .controllers import MPSI, MR, MV
+from auvtrack.core import jit
+from auvtrack.core.controllers import MPSI, MR, MV
 
 # cp = [a21, a22, b21 w_s + b22 w_b, u, λ, w_s, w_b]
 HD_A21, HD_A22, HD_BW, HD_U, HD_LAM, HD_WS, HD_WB = range(7)

@@ -5,7 +5,7 @@ where pp is a piecewise polynomial (scipy PPoly layout, highest power first),
 held constant outside its breakpoints (the spline builder makes that C²).
 """
 import numpy as np
-from . import jit
+from auvtrack.core import jit
 
 N_REF = 6  # y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d
 

@@ -8,7 +8,7 @@ each channel from its own pair of uniforms and used one output).
 """
 import numpy as np
 
-from . import jit
+from auvtrack.core import jit
 
 NOISE_STREAM_VERSION = 2
 

@@ -27,14 +27,14 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
-from . import jit
+from auvtrack.core import jit
 
-from .rng import draw_noise
-from .currents import (CS_STEP, CUR_GROUND_V, N_CURRENT_STATE, body_sway_of_current,
+from auvtrack.core.rng import draw_noise
+from auvtrack.core.currents import (CS_STEP, CUR_GROUND_V, N_CURRENT_STATE, body_sway_of_current,
                        current_active, current_at)
-from .controllers import MCOS, MSIN, N_MEAS, N_SENSED
-from .reference import N_REF
-from .vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, plant_matrices, plant_rhs,
+from auvtrack.core.controllers import MCOS, MSIN, N_MEAS, N_SENSED
+from auvtrack.core.reference import N_REF
+from auvtrack.core.vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, plant_matrices, plant_rhs,
                       vary_coefficients)
 
 N_ACT = 2
@@ -72,7 +72,7 @@ def measure(X, noise, u, cx, cy, ground_v, meas):
     """Fill ``meas`` (layout ``core.controllers.MX...``) from the true state ``X``, the sensor
     noise and the forward speed ``u``; returns cos ψ, sin ψ of the true heading. With a
     current (cx, cy) ẏ is over ground and v through the water, or over ground if
-    ``ground_v`` (``auvtrack.currents``)."""
+    ``ground_v`` (``auvtrack.model.currents``)."""
     for i in range(N_PLANT):
         meas[i] = X[i] + noise[i]
     psi = X[PSI]

@@ -6,7 +6,7 @@ speeds in forward speed U, time in T = L/U, heading in rad. The rudder angle
 enters the equations in degrees (the seed's convention, see README "Units").
 """
 import numpy as np
-from . import jit
+from auvtrack.core import jit
 
 # Index of each coefficient in a coefficient vector (order is part of the API).
 M_, IZ, XG, YVDOT, YRDOT, NVDOT, NRDOT, YV, YR, NV, NR, YDS, YDB, NDS, NDB, U = range(16)
@@ -116,7 +116,7 @@ def plant_rhs(pm, u, du, s, cp, sp, stern_deg, bow_deg, sway_force, yaw_moment, 
     normalized loads on the right-hand sides of Eqs. (19)-(20); the cross-flow drag d1, d2
     enters through M⁻¹ (the terms d_v, d_r of Eqs. 21-22). ``cx``, ``cy``: the ocean current
     over ground (earth frame, U), added to Eqs. (24)-(25); the state v and u are then
-    velocities through the water (``auvtrack.currents``).
+    velocities through the water (``auvtrack.model.currents``).
     Returns (ÿ, ψ̈), the accelerations the adaptive law may measure (Eq. 28 plus du/dt sin ψ;
     the current is held over a step, so it adds nothing to ÿ).
     """

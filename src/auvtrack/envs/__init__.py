@@ -10,9 +10,9 @@ except ImportError:  # pragma: no cover - exercised without the extra
     raise ImportError("auvtrack.envs needs gymnasium >= 1.0: pip install 'auvtrack[envs]'") \
         from None
 
-from .task import DEFAULT_SCENARIO, DEFAULT_SPEC, OBS_NAMES, Reward
-from .tracking import TrackingEnv
-from .vector import TrackingVectorEnv
+from auvtrack.envs.task import DEFAULT_SCENARIO, DEFAULT_SPEC, OBS_NAMES, Reward
+from auvtrack.envs.tracking import TrackingEnv
+from auvtrack.envs.vector import TrackingVectorEnv
 
 ENV_ID = "auvtrack/Tracking-v0"
 

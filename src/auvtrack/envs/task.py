@@ -20,14 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from ..campaign import packing
-from ..campaign.batch import stack_inputs
-from ..campaign.spec import CampaignSpec, load_spec
-from ..core import jit
-from ..core import sim as core
-from ..config import ConfigError, check
-from ..scenarios import load_scenario
-from ..simulate import KernelInputs, Scenario
+from auvtrack.engine import packing
+from auvtrack.engine.batch import stack_inputs
+from auvtrack.config.spec import CampaignSpec, load_spec
+from auvtrack.core import jit
+from auvtrack.core import sim as core
+from auvtrack.schema import ConfigError, check
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import KernelInputs, Scenario
 
 DEFAULT_CONTROL_PERIOD = 0.05  # T
 OBS_BOUND = 100.0  # every scaled entry is clipped to [-OBS_BOUND, OBS_BOUND]
@@ -65,7 +65,7 @@ _REF_FF = np.array([REF_YDOT, REF_YDDOT, REF_PSI, REF_PSIDOT, REF_PSIDDOT])
 
 
 def _data_path(name: str) -> str:
-    return str(resources.files("auvtrack") / "envs" / name)
+    return str(resources.files("auvtrack") / "data" / "envs" / name)
 
 
 DEFAULT_SCENARIO = _data_path("physical-tracking.toml")

@@ -7,9 +7,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..core import sim as core
-from . import task as T
-from ._engine import SingleEngine
+from auvtrack.core import sim as core
+from auvtrack.envs import task as T
+from auvtrack.envs.engine import SingleEngine
 
 
 def observation_space() -> spaces.Box:
@@ -43,9 +43,9 @@ class EpisodeSeeds:
 class TrackingEnv(gym.Env):
     """Track the reference of an auvtrack scenario with the two rudders.
 
-    ``scenario``: a built-in name, a scenario file or a :class:`~auvtrack.simulate.Scenario`
+    ``scenario``: a built-in name, a scenario file or a :class:`~auvtrack.engine.simulate.Scenario`
     (its rudders need a finite ``limit_deg``); or ``spec``: a campaign spec (shipped name,
-    file or :class:`~auvtrack.campaign.spec.CampaignSpec`) whose ``[uncertain]`` inputs are
+    file or :class:`~auvtrack.config.spec.CampaignSpec`) whose ``[uncertain]`` inputs are
     drawn anew at every reset, from the Monte Carlo's own distributions and counter-based
     generator, on its base scenario. Neither: the default task (``DEFAULT_SPEC``, the
     physical-tracking scenario with a random start and ±5 % coefficients).
@@ -131,6 +131,6 @@ class TrackingEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from .render import top_down
+        from auvtrack.plotting.top_down import top_down
 
         return top_down(self._track, self._scenario, self.task.control_period)

@@ -8,10 +8,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..core import sim as core
-from . import task as T
-from ._engine import BatchEngine
-from .tracking import EpisodeSeeds, TrackingEnv, action_space, observation_space
+from auvtrack.core import sim as core
+from auvtrack.envs import task as T
+from auvtrack.envs.engine import BatchEngine
+from auvtrack.envs.tracking import EpisodeSeeds, TrackingEnv, action_space, observation_space
 
 
 class TrackingVectorEnv(VectorEnv):

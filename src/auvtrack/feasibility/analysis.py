@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import shaping
-from ..actuators import Rudders
-from ..references import ShapedReference
-from ..disturbances import SensorNoise
-from ..simulate import Result, Scenario, simulate
-from ..vehicle import Vehicle
+from auvtrack.model import shaping
+from auvtrack.model.actuators import Rudders
+from auvtrack.model.references import ShapedReference
+from auvtrack.model.disturbances import SensorNoise
+from auvtrack.engine.simulate import Result, Scenario, simulate
+from auvtrack.model.vehicle import Vehicle
 
 SEED_LIMIT_DEG = 30.0          # §4.4's "conventional value" for an unlimited scenario
 TRANSIENT_WINDOW_T = 5.0

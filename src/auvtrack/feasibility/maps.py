@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..shaping import inverse_rudders_deg
-from ..vehicle import Coefficients
+from auvtrack.model.shaping import inverse_rudders_deg
+from auvtrack.model.vehicle import Coefficients
 
 AMPLITUDES_L = np.linspace(0.1, 4.0, 79)
 OMEGAS = np.linspace(0.02, 2.5, 125)

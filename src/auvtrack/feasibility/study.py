@@ -9,12 +9,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import shaping
-from ..controllers import SPRWarning
-from ..references import SHAPING_MODES, Shaping
-from ..scenarios import builtin_names, load_scenario
-from ..simulate import Scenario, simulate
-from .analysis import slow_down
+from auvtrack.model import shaping
+from auvtrack.control.laws import SPRWarning
+from auvtrack.model.references import SHAPING_MODES, Shaping
+from auvtrack.config.scenarios import builtin_names, load_scenario
+from auvtrack.engine.simulate import Scenario, simulate
+from auvtrack.feasibility.analysis import slow_down
 
 LIMIT_DEG = 30.0
 
@@ -67,7 +67,7 @@ _SHAPED: dict = {}
 
 
 def shaped(sc: Scenario, how: Shaping):
-    """:func:`auvtrack.shaping.shape`, remembered for scenarios that share the reference,
+    """:func:`auvtrack.model.shaping.shape`, remembered for scenarios that share the reference,
     start, vehicle, horizon and limit (the seed's studies share three of them)."""
     key = (sc.reference, sc.initial, sc.vehicle.coefficients, sc.settings.t_final,
            sc.rudders.limit_deg, how)
@@ -200,7 +200,8 @@ def _law_row(label, mode, res, original, timing=None) -> LawRow:
 def nmpc_comparison(opts: BeyondOptions, progress=None) -> tuple[list[LawRow], dict]:
     """The seed's three laws (their own gains) on the §4.1 reference of baseline-nmpc from
     x0 under the same rudder limit, with and without ``both`` shaping, and the NMPC."""
-    from ..nmpc import load_nmpc_scenario, run_nmpc
+    from auvtrack.config.scenarios import load_nmpc_scenario
+    from auvtrack.engine.nmpc_loop import run_nmpc
 
     base, config = load_nmpc_scenario("baseline-nmpc")
     base = with_limit(base, opts.limit_deg, opts.save_every)

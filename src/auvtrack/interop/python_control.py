@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from ..core import sim as ksim
-from ..core import vehicle as kv
-from ..currents import Current
-from ..vehicle import Coefficients, Vehicle
+from auvtrack.core import sim as ksim
+from auvtrack.core import vehicle as kv
+from auvtrack.model.currents import Current
+from auvtrack.model.vehicle import Coefficients, Vehicle
 
 PLANT_STATES = ("x_L", "y_L", "psi_rad", "v_U", "r_rad_per_T")
 RUDDER_INPUTS = ("delta_s_deg", "delta_b_deg")
@@ -104,7 +104,7 @@ def closed_loop_system(scenario, name: str | None = None):
     the plant states, then the applied ``delta_s_deg``, ``delta_b_deg``.
     ``system.initial_state`` is the scenario's x0 (a numpy array). A constant current
     enters as ``simulate`` has it (kinematics over ground, hydrodynamics through the water,
-    the law measuring v through the water or over ground, ``auvtrack.currents``). Refused
+    the law measuring v through the water or over ground, ``auvtrack.model.currents``). Refused
     (ValueError): sensor noise, a Gauss-Markov current and a control period, which no
     deterministic continuous-time system has, and path following (its guidance stage is
     not bridged). The adaptive law's projection after each step is left out: its rate is
@@ -117,7 +117,7 @@ def closed_loop_system(scenario, name: str | None = None):
     if scenario.settings.control_period > 0:
         raise ValueError("closed_loop_system: a sampled law (settings.control_period > 0) is "
                          "no continuous-time system; set control_period = 0")
-    if getattr(scenario.reference, "guidance_kernel", None) is not None:
+    if scenario.reference.is_path:
         raise ValueError("closed_loop_system: path following (a guidance stage) is not "
                          "bridged; use a time reference (sines or waypoints)")
     k = scenario.kernel_inputs()

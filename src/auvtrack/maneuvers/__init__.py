@@ -1,5 +1,5 @@
 """Standard open-loop maneuvers: the turning circle and the zigzag (``auvtrack maneuver``)."""
-from .maneuvers import (Maneuver, ManeuverResult, linear_turn, rudder_command,
+from auvtrack.maneuvers.trials import (Maneuver, ManeuverResult, linear_turn, rudder_command,
                         steady_state_linear, turning_circle, zigzag)
 
 __all__ = ["Maneuver", "ManeuverResult", "linear_turn", "rudder_command", "steady_state_linear",

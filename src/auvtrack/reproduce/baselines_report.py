@@ -10,13 +10,13 @@ import dataclasses
 import math
 import statistics
 
-from .. import io
-from .comparison import KINDS, ComparisonOptions, Condition, build, conditions, to_row
-from .comparison_report import csv_rows
-from .progress import Progress
-from .report import Paragraph, Section, Table, fmt
-from .seed import SEED_REFERENCES
-from . import runs
+from auvtrack.config import files as io
+from auvtrack.reproduce.comparison import KINDS, ComparisonOptions, Condition, build, conditions, to_row
+from auvtrack.reproduce.comparison_report import csv_rows
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Paragraph, Section, Table, fmt
+from auvtrack.reproduce.seed import SEED_REFERENCES
+from auvtrack.reproduce import runs
 
 BASELINES = {"lqr": "baseline-lqr", "pid": "baseline-pid"}
 LABEL = {"computed_torque": "computed torque (seed)", "adaptive": "adaptive CT (seed)",

@@ -8,17 +8,17 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .. import io
-from ..feasibility import sine_map
-from ..feasibility.study import (BeyondOptions, disturbance_deg, fractions, nmpc_comparison,
+from auvtrack.config import files as io
+from auvtrack.feasibility import sine_map
+from auvtrack.feasibility.study import (BeyondOptions, disturbance_deg, fractions, nmpc_comparison,
                                  quiet_load, run_mode, seed_scenarios, shaping_study,
                                  slow_down_rows, target_misses, target_set)
-from ..references import SHAPING_MODES
-from ..shaping import time_scale
-from ..vehicle import Coefficients
-from .inverse import SteadyState, table2_reference
-from .progress import Progress
-from .report import Assumption, Figure, Paragraph, Section, Table, fmt
+from auvtrack.model.references import SHAPING_MODES
+from auvtrack.model.shaping import time_scale
+from auvtrack.model.vehicle import Coefficients
+from auvtrack.reproduce.inverse import SteadyState, table2_reference
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Figure, Paragraph, Section, Table, fmt
 
 MARGIN_SWEEP = (0.2, 0.3, 0.4, 0.5)
 # a 5 m vehicle at 1.5 m/s: the time unit T = L/U in seconds
@@ -32,7 +32,7 @@ def cell(run) -> str:
 
 
 def map_part(limit_deg: float):
-    from ..feasibility.figures import map_figure
+    from auvtrack.plotting.feasibility import map_figure
 
     c = Coefficients()
     m = sine_map(c)

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Literal
 
-from ..config import check
+from auvtrack.schema import check
 
 Status = Literal["ok", "above_at_lo", "below_at_hi"]
 

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuators import Rudders
-from ..disturbances import ParameterVariation
-from . import runs
-from .progress import QUIET, Progress
-from .seed import (LEGACY_READING, PRIMARY_READING, RUDDER_LIMIT_DEG, SEED_REFERENCES,
+from auvtrack.model.actuators import Rudders
+from auvtrack.model.disturbances import ParameterVariation
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.seed import (LEGACY_READING, PRIMARY_READING, RUDDER_LIMIT_DEG, SEED_REFERENCES,
                    DisturbanceReading, seed_reference)
 
 KINDS = ("computed_torque", "adaptive", "sliding")

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import math
 
-from .. import io
-from .comparison import KIND_LABEL, ComparisonOptions, check_conclusions, conditions, run_comparison
-from .progress import Progress
-from .report import Assumption, Finding, Paragraph, Section, Table, fmt
-from .seed import SEED_REFERENCES
+from auvtrack.config import files as io
+from auvtrack.reproduce.comparison import KIND_LABEL, ComparisonOptions, check_conclusions, conditions, run_comparison
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
+from auvtrack.reproduce.seed import SEED_REFERENCES
 
 
 def _limit(lim: float) -> str:

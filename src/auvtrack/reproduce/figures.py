@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import io
-from . import runs
-from .progress import QUIET, Progress
-from .seed import PRIMARY_READING, RUDDER_LIMIT_DEG, DisturbanceReading
+from auvtrack.config import files as io
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.seed import PRIMARY_READING, RUDDER_LIMIT_DEG, DisturbanceReading
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def _panel(ax, results: dict, key: str, title: str):
 
 
 def plot_figure(spec: FigureSpec, dist: dict, var: dict) -> bytes:
-    from ..plotting import plt, png_bytes  # matplotlib only when a figure is drawn
+    from auvtrack.plotting.run import plt, png_bytes  # matplotlib only when a figure is drawn
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     _panel(axes[0, 0], dist, spec.panel_a, "(a)")

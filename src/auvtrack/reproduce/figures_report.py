@@ -1,9 +1,9 @@
 """Report section for Figs. 2-4."""
 from __future__ import annotations
 
-from .figures import FIGURES, FigureOptions, figure_data, figure_runs, plot_figure
-from .progress import Progress
-from .report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
+from auvtrack.reproduce.figures import FIGURES, FigureOptions, figure_data, figure_runs, plot_figure
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
 
 
 def runs_table(rows) -> Table:

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..references import SumOfSines
-from ..simulate import Initial
-from ..vehicle import Coefficients
-from .bisection import Bracket, bisect_level
+from auvtrack.model.references import SumOfSines
+from auvtrack.engine.simulate import Initial
+from auvtrack.model.vehicle import Coefficients
+from auvtrack.reproduce.bisection import Bracket, bisect_level
 
 
 def sines_channel(terms, heading: bool, offset: float, t: np.ndarray):

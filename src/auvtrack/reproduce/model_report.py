@@ -1,9 +1,9 @@
 """The model and laws every part shares, and the open points of §3-4 they settle."""
 from __future__ import annotations
 
-from ..vehicle import COEFFICIENT_NAMES, Coefficients
-from . import runs
-from .report import Assumption, Paragraph, Section, Table, fmt
+from auvtrack.model.vehicle import COEFFICIENT_NAMES, Coefficients
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.report import Assumption, Paragraph, Section, Table, fmt
 
 
 def coefficient_table() -> Table:
@@ -46,8 +46,8 @@ def assumptions() -> tuple[Assumption, ...]:
 def rudder_unit_text(stern_deg: float = 10.0) -> str:
     """What reading the rudder derivatives per degree means for the vehicle, with the
     linear model's steady turns computed for both readings."""
-    from ..maneuvers import linear_turn
-    from ..vehicle import load_vehicle
+    from auvtrack.maneuvers import linear_turn
+    from auvtrack.model.vehicle import load_vehicle
 
     deg, rad = (linear_turn(load_vehicle(n), stern_deg) for n in ("seed", "seed-physical"))
     return (f"Said plainly: the seed's numbers are reproduced only when its rudder "

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..feasibility.study import BeyondOptions
-from .comparison import ComparisonOptions
-from .figures import FigureOptions
-from .saturation import SaturationOptions
-from .table1 import Table1Options
-from .table2 import Table2Options
+from auvtrack.feasibility.study import BeyondOptions
+from auvtrack.reproduce.comparison import ComparisonOptions
+from auvtrack.reproduce.figures import FigureOptions
+from auvtrack.reproduce.saturation import SaturationOptions
+from auvtrack.reproduce.table1 import Table1Options
+from auvtrack.reproduce.table2 import Table2Options
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,8 @@ import importlib
 import time
 from pathlib import Path
 
-from .progress import QUIET, Progress
-from .report import Bullets, Paragraph, Table
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.report import Bullets, Paragraph, Table
 
 TITLE = "auvtrack: reproduction of the seed chapter's simulations (§4)"
 
@@ -23,7 +23,7 @@ PARTS = {"table1": "table1_report", "table2": "table2_report",
 REPORT_FILES = ("report.html", "report.md")
 
 # The built-in scenarios whose laws each part runs: their kernels are compiled first, on
-# two cores (auvtrack.precompile). A law missing here still compiles when a run needs it.
+# two cores (auvtrack.engine.precompile). A law missing here still compiles when a run needs it.
 _SEED_LAWS = ("seed-ct", "seed-sliding", "seed-adaptive")
 PART_LAWS = {"table1": ("seed-ct",), "table2": ("seed-ct",), "saturation": ("seed-ct",),
              "figures": _SEED_LAWS, "comparison": _SEED_LAWS,
@@ -45,8 +45,8 @@ def run_part(name: str, options, progress: Progress):
 
 def compile_kernels(parts, progress: Progress = QUIET) -> None:
     """Compile (or load from the disk cache) the kernels of the laws ``parts`` run."""
-    from ..precompile import precompile
-    from .runs import builtin
+    from auvtrack.engine.precompile import precompile
+    from auvtrack.reproduce.runs import builtin
 
     names = list(dict.fromkeys(n for p in parts for n in PART_LAWS[p]))
     t0 = time.perf_counter()
@@ -57,7 +57,7 @@ def compile_kernels(parts, progress: Progress = QUIET) -> None:
 
 def compute(options, only=None, progress: Progress = QUIET) -> list:
     """The kernels, the model section, then each selected part in report order."""
-    from .model_report import section
+    from auvtrack.reproduce.model_report import section
 
     parts = [n for n in PARTS if only is None or n in only]
     compile_kernels(parts, progress)
@@ -88,15 +88,15 @@ def closing(sections, provenance: dict) -> tuple:
 
 
 def options_provenance(options) -> dict:
-    from ..provenance import content_hash, provenance
+    from auvtrack.config.provenance import content_hash, provenance
 
     return provenance(content_hash(repr(options)))
 
 
 def render(sections, elapsed_s: float, options=None) -> dict[str, bytes]:
     """All output files: report.md, report.html and each section's CSV/PNG files."""
-    from .options import ReproduceOptions
-    from .report import render_html, render_markdown
+    from auvtrack.reproduce.options import ReproduceOptions
+    from auvtrack.reproduce.report import render_html, render_markdown
 
     files = {}
     for s in sections:
@@ -113,8 +113,8 @@ def reproduce(out: Path | None, only=None, options=None,
     """Compute the selected parts, then make the files the whole content of ``out`` (if
     given; checked first: ``ValueError`` if it cannot be a directory). Interrupted, it
     leaves ``out`` as it was."""
-    from .. import io
-    from .options import ReproduceOptions
+    from auvtrack.config import files as io
+    from auvtrack.reproduce.options import ReproduceOptions
 
     if out is not None:
         io.check_output_dir(out)

@@ -1,6 +1,6 @@
 """Progress of the reproduction as log records (logger ``auvtrack.reproduce``), throttled.
 
-Not the campaign's bar (:mod:`auvtrack.campaign.progress`): the reproduction is a
+Not the campaign's bar (:mod:`auvtrack.engine.progress`): the reproduction is a
 sequence of parts whose run counts are often unknown in advance (bisections), reported
 as log lines with the elapsed time, not as one bar with a total and an ETA. The command
 line shows them on stderr (:func:`stderr_handler`); a library caller configures logging

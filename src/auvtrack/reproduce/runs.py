@@ -7,12 +7,12 @@ import warnings
 
 import numpy as np
 
-from ..actuators import Rudders
-from ..controllers import ComputedTorque, Controller, SPRWarning
-from ..references import Reference
-from ..scenarios import load_scenario
-from ..simulate import Initial, Result, Scenario, Settings, simulate
-from .progress import QUIET, Progress
+from auvtrack.model.actuators import Rudders
+from auvtrack.control.laws import ComputedTorque, Controller, SPRWarning
+from auvtrack.model.references import Reference
+from auvtrack.config.scenarios import load_scenario
+from auvtrack.engine.simulate import Initial, Result, Scenario, Settings, simulate
+from auvtrack.reproduce.progress import QUIET, Progress
 
 UNLIMITED = Rudders(limit_deg=math.inf)
 

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vehicle import Coefficients
-from . import runs
-from .inverse import SteadyState, table2_reference, trajectory_rudders_deg
-from .progress import QUIET, Progress
-from .seed import RUDDER_LIMIT_DEG
-from .table2 import SEED_SETUP, run_scenario
+from auvtrack.model.vehicle import Coefficients
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.inverse import SteadyState, table2_reference, trajectory_rudders_deg
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.seed import RUDDER_LIMIT_DEG
+from auvtrack.reproduce.table2 import SEED_SETUP, run_scenario
 
 
 def initial_rudders_deg(lam: float, omega: float) -> tuple[float, float]:

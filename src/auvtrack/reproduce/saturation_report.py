@@ -4,12 +4,12 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from .. import io
-from ..vehicle import Coefficients
-from .inverse import SteadyState
-from .progress import Progress
-from .report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
-from .saturation import (CurveOptions, SaturationOptions, initial_rudders_deg,
+from auvtrack.config import files as io
+from auvtrack.model.vehicle import Coefficients
+from auvtrack.reproduce.inverse import SteadyState
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
+from auvtrack.reproduce.saturation import (CurveOptions, SaturationOptions, initial_rudders_deg,
                          on_trajectory_check, run_curve)
 
 
@@ -36,7 +36,7 @@ def curve_columns(points, lambdas) -> dict:
 
 
 def plot_curve(cols: dict, lambdas, limit_deg: float, w_traj: float) -> bytes:
-    from ..plotting import plt, png_bytes  # matplotlib only when a figure is drawn
+    from auvtrack.plotting.run import plt, png_bytes  # matplotlib only when a figure is drawn
 
     fig, ax = plt.subplots(figsize=(8, 5))
     ax.plot(cols["omega"], cols["steady_state_max_deg"], "k-", lw=2,

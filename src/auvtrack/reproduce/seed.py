@@ -4,8 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from ..disturbances import StepDisturbance
-from ..references import SumOfSines
+from auvtrack.model.disturbances import StepDisturbance
+from auvtrack.model.references import SumOfSines
 
 RUDDER_LIMIT_DEG = 30.0  # §4.4: "a conventional value for the saturation of rudders"
 

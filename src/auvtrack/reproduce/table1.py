@@ -12,9 +12,9 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-from . import runs
-from .progress import QUIET, Progress
-from .seed import (LEGACY_READING, PRIMARY_READING, SEED_FRACTIONS, DisturbanceReading,  # noqa: F401
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.seed import (LEGACY_READING, PRIMARY_READING, SEED_FRACTIONS, DisturbanceReading,  # noqa: F401
                    seed_table1_row, table1_reference)
 
 

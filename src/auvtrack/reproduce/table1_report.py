@@ -1,11 +1,11 @@
 """Report section for Table 1."""
 from __future__ import annotations
 
-from .. import io
-from .progress import Progress
-from .report import Assumption, Finding, Paragraph, Section, Table, fmt
-from .seed import SEED_FRACTIONS, seed_table1_row
-from .table1 import (GridRow, Table1Options, compared, conclusion_counts, run_grid, run_table,
+from auvtrack.config import files as io
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
+from auvtrack.reproduce.seed import SEED_FRACTIONS, seed_table1_row
+from auvtrack.reproduce.table1 import (GridRow, Table1Options, compared, conclusion_counts, run_grid, run_table,
                      sensitivity_grid, undisturbed_max_deg, variants_agree)
 
 

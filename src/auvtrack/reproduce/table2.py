@@ -15,13 +15,13 @@ from typing import Literal
 
 import numpy as np
 
-from ..config import check, positive
-from ..vehicle import Coefficients
-from . import runs
-from .bisection import Bracket, bisect_level, dyadic_depth, halvings_for
-from .inverse import on_trajectory_initial, table2_reference
-from .progress import QUIET, Progress
-from .seed import RUDDER_LIMIT_DEG, SEED_TABLE2, SEED_TABLE2_TEXT
+from auvtrack.schema import check, positive
+from auvtrack.model.vehicle import Coefficients
+from auvtrack.reproduce import runs
+from auvtrack.reproduce.bisection import Bracket, bisect_level, dyadic_depth, halvings_for
+from auvtrack.reproduce.inverse import on_trajectory_initial, table2_reference
+from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.reproduce.seed import RUDDER_LIMIT_DEG, SEED_TABLE2, SEED_TABLE2_TEXT
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import math
 
-from .. import io
-from .progress import Progress
-from .report import Assumption, Finding, Paragraph, Section, Table, fmt
-from .seed import SEED_TABLE2, SEED_TABLE2_TEXT
-from .table2 import (SETUP_DESCRIPTION, Table2Options, bracket_inference, expected_halvings,
+from auvtrack.config import files as io
+from auvtrack.reproduce.progress import Progress
+from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
+from auvtrack.reproduce.seed import SEED_TABLE2, SEED_TABLE2_TEXT
+from auvtrack.reproduce.table2 import (SETUP_DESCRIPTION, Table2Options, bracket_inference, expected_halvings,
                      run_alternatives, run_table2, seed_style_brackets)
 
 
