@@ -26,7 +26,7 @@ import warnings
 import numba
 import numpy as np
 
-from auvtrack.campaign import load_spec, run_campaign, simulate_batch
+from auvtrack import load_spec, run_campaign, simulate_batch
 from auvtrack.config.spec import from_data
 from auvtrack.config.scenarios import load_scenario
 from auvtrack.engine.simulate import simulate

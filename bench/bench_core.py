@@ -134,7 +134,8 @@ def main():
     args = ap.parse_args()
     repeats = 3 if args.quick else 7
 
-    import twins
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import twins  # the tests' plain-Python oracle
     sc0 = scenario(1e-3)
     x0 = sc0.kernel_inputs().x0
     ref = solve_ivp(twins.closed_loop(sc0), (0, T_FINAL), x0, method="DOP853", rtol=1e-12,

@@ -269,7 +269,7 @@ def peers(n_runs: int, n_steps: int) -> list:
                  "(pip install 'auvtrack[bench]')", ">= 5x")]
     import numpy as np
     from auvtrack.engine.batch import simulate_batch
-    from bench_peers import jax_loop
+    from jax_loop import jax_loop
     dt = 1e-3
     scs = spread(scenario("seed-ct", n_steps * dt), n_runs)
     simulate_batch(scs[:2])

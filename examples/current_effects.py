@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
-from auvtrack.campaign import load_spec
+from auvtrack import load_spec
 from auvtrack.control.laws import SPRWarning
 from auvtrack.config.scenarios import load_scenario
 from auvtrack.engine.simulate import simulate

@@ -26,7 +26,8 @@ from auvtrack.model.actuators import Rudders
 from auvtrack.campaign import store
 from auvtrack.core.rng import NOISE_STREAM_VERSION
 from auvtrack.campaign import aggregate as agg
-from auvtrack.campaign import load_spec, replay, run_campaign, simulate_batch
+from auvtrack import load_spec, run_campaign, simulate_batch
+from auvtrack.campaign import replay
 from auvtrack.model import keys as paths
 from auvtrack.campaign import chunks
 from auvtrack.engine import packing
@@ -1160,3 +1161,32 @@ def test_sigint_stops_a_sweep_within_a_second(tmp_path):
     rest = proc.stderr.read().decode()
     assert proc.returncode == 130 and took < 2.0, (took, rest)
     assert "auvtrack: interrupted; the sweep wrote nothing" in rest and not out.exists()
+
+
+def test_a_campaign_begun_before_a_module_moved_is_refused_on_resume(tmp_path, capsys):
+    """The code fingerprint names module paths: the same source under another layout is
+    other code, and its chunks are refused in one line, neither recomputed nor mixed."""
+    import shutil
+
+    from auvtrack.campaign import chunks, store
+
+    package = Path(chunks.__file__).resolve().parents[1]
+    moved = tmp_path / "auvtrack"
+    shutil.copytree(package, moved, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    (moved / "engine" / "simulate.py").rename(moved / "engine" / "simulation.py")
+    old_code = chunks.source_fingerprint(moved)
+    assert chunks.source_fingerprint(package) == chunks.code_fingerprint() != old_code
+
+    spec_file = write(tmp_path, SPEC)
+    out = tmp_path / "o"
+    assert cli(["montecarlo", spec_file, "--out", out, "--runs", "8"], capsys)[0] == 0
+    for path in sorted((out / "chunks").glob("runs-*.nc")):
+        ds = store.read_netcdf(path)
+        ds.attrs["code_fingerprint"] = old_code  # as the code before the move wrote it
+        path.unlink()
+        store.write_chunk(path, ds)
+    before = {p.name: p.read_bytes() for p in (out / "chunks").iterdir()}
+    code, _, err = cli(["montecarlo", spec_file, "--out", out, "--runs", "16"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert f"computed by other simulator code (fingerprint {old_code}" in err
+    assert {p.name: p.read_bytes() for p in (out / "chunks").iterdir()} == before

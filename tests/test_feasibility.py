@@ -184,7 +184,7 @@ def test_study_fractions_and_target_misses_count_what_they_say():
 def test_beyond_report_section_renders_with_its_files():
     from auvtrack.feasibility.study import BeyondOptions
     from auvtrack.reproduce import beyond_report
-    from auvtrack.reproduce.progress import QUIET
+    from auvtrack.engine.progress import QUIET
 
     sec = beyond_report.run(BeyondOptions(nmpc_shaped=False), QUIET)
     files = sec.all_files()

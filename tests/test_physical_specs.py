@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from auvtrack.campaign import load_spec
+from auvtrack import load_spec
 from auvtrack.plotting.campaign import rudder_note
 from auvtrack.cli import main
 from auvtrack.engine.simulate import simulate

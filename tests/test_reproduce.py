@@ -19,7 +19,7 @@ import pytest
 from auvtrack import cli
 from auvtrack.reproduce import comparison, table1_report, runs, table1, table2
 from auvtrack.reproduce.bisection import bisect_level, dyadic_depth, halvings_for
-from auvtrack.reproduce.progress import QUIET
+from auvtrack.engine.progress import QUIET
 from auvtrack.reproduce.inverse import (SteadyState, on_trajectory_initial, table2_reference,
                                         trajectory_motion, trajectory_rudders_deg)
 from auvtrack.reproduce.report import (Figure, Paragraph, Section, Table, render_html,

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from auvtrack.campaign import load_spec, run_campaign
+from auvtrack import load_spec, run_campaign
 from auvtrack.campaign.store import read_netcdf
 from auvtrack.cli import main
 from auvtrack.model.vehicle import load_vehicle

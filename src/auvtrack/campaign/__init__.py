@@ -1,14 +1,13 @@
-"""Robustness at scale: batched simulation, Monte Carlo campaigns and stability maps.
+"""Robustness at scale: Monte Carlo campaigns and stability maps, on the batch engine
+(:func:`auvtrack.engine.batch.simulate_batch`).
 
-* :func:`simulate_batch`: many scenarios in one call, over all cores;
-* :func:`load_spec`, :func:`run_campaign`: resumable Monte Carlo campaigns, in process
-  or on a Dask cluster, with identical results;
+* :func:`run_campaign` of a spec (:func:`auvtrack.config.spec.load_spec`): resumable Monte
+  Carlo campaigns, in process or on a Dask cluster, with identical results;
 * :func:`sweep`: stability and performance maps over one or two quantities.
 """
 import importlib
 
-_WHERE = {"BatchResult": "batch", "simulate_batch": "batch", "CampaignResult": "run",
-          "replay": "run", "run_campaign": "run", "CampaignSpec": "spec", "load_spec": "spec",
+_WHERE = {"CampaignResult": "run", "replay": "run", "run_campaign": "run",
           "parse_axis": "sweep", "sweep": "sweep"}
 __all__ = list(_WHERE)
 

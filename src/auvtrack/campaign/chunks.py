@@ -64,7 +64,13 @@ _CODE_FOLDERS = ("core", "model", "control", "engine")  # every module of these,
 def code_fingerprint() -> str:
     """Hash of the simulator's source as this process loaded it (read once, at import):
     equal fingerprints compute equal numbers."""
-    root = Path(__file__).resolve().parent.parent
+    return source_fingerprint(Path(__file__).resolve().parent.parent)
+
+
+def source_fingerprint(root: Path) -> str:
+    """Hash of the modules that decide the numbers under the package folder ``root``, each
+    with its path: code moved to another module is other code (a campaign begun before
+    a move is refused on resume, not mixed)."""
     h = hashlib.sha256()
     folders = sorted(str(p.relative_to(root)) for d in _CODE_FOLDERS
                      for p in (root / d).glob("*.py"))

@@ -7,7 +7,6 @@ same :func:`~auvtrack.campaign.chunks.compute_chunk`.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import warnings

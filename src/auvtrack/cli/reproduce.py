@@ -87,7 +87,7 @@ def run(args) -> int:
     import logging
 
     from auvtrack.reproduce.pipeline import reproduce
-    from auvtrack.reproduce.progress import LOG, Progress, stderr_handler
+    from auvtrack.engine.progress import LOG, Parts, stderr_handler
 
     only = parse_only(args.only)
     options = build_options(args)
@@ -99,7 +99,7 @@ def run(args) -> int:
     LOG.setLevel(logging.INFO)
     LOG.propagate = False
     try:
-        progress = Progress(enabled=args.progress)
+        progress = Parts(enabled=args.progress)
         files = reproduce(args.out, only, options, progress)
         progress.note(f"{'replaced the previous reproduction in' if replaced else 'wrote'} "
                       f"{args.out}: {len(files)} files")

@@ -125,7 +125,7 @@ def shaping_study(opts: BeyondOptions, names=None, progress=None) -> list[Shapin
         for mode in ("unlimited", *SHAPING_MODES):
             rows.append(run_mode(sc, mode, opts))
             if progress is not None:
-                progress.tick()
+                progress.advance()
     return rows
 
 
@@ -214,13 +214,13 @@ def nmpc_comparison(opts: BeyondOptions, progress=None) -> tuple[list[LawRow], d
             rows.append(_law_row(label, mode, simulate(dataclasses.replace(sc, controller=law)),
                                  original))
             if progress is not None:
-                progress.tick()
+                progress.advance()
     runs = [("none", base)] + ([("both", shaped_base)] if opts.nmpc_shaped else [])
     for mode, sc in runs:
         r = run_nmpc(sc, config)
         rows.append(_law_row("NMPC (CasADi + IPOPT)", mode, r.result, original, r.timing()))
         if progress is not None:
-            progress.tick()
+            progress.advance()
     info = {"control_period_T": config.control_period, "horizon_steps": config.horizon_steps,
             "time_scale": outcome.time_scale, "join_T": outcome.join_T}
     return rows, info

@@ -1,6 +1,6 @@
 """Standard open-loop maneuvers: the turning circle and the zigzag (``auvtrack maneuver``)."""
 from auvtrack.maneuvers.trials import (Maneuver, ManeuverResult, linear_turn, rudder_command,
-                        steady_state_linear, turning_circle, zigzag)
+                                       steady_state_linear, turning_circle, zigzag)
 
 __all__ = ["Maneuver", "ManeuverResult", "linear_turn", "rudder_command", "steady_state_linear",
            "turning_circle", "zigzag"]

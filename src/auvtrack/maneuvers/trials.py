@@ -138,14 +138,24 @@ def _run(vehicle: Vehicle, man: Maneuver, command: tuple[float, float], switch_r
     _, r_lin = steady_state_linear(vehicle, *command)
     tau = linear_time_constant(vehicle)
     dt = man.dt or min(MAX_DT, HEADING_STEP_RAD / max(abs(r_lin), 1e-12))
-    if man.t_final is not None:
-        t_final = man.t_final
-    elif man.kind == "zigzag":  # about four reversals, drag slowing the turn included
-        t_final = 16.0 * switch_rad / abs(r_lin) + 6.0 * tau
-    else:  # settled, and (with drag slowing the turn) two full turns at the linear rate
-        t_final = max(MIN_SETTLING * tau, 2.0 * 2 * math.pi / abs(r_lin) * 2.0)
-    n = int(math.ceil(t_final / dt))
-    check(n <= MAX_STEPS, f"{n} steps of dt = {dt:g} T; at most {MAX_STEPS} (a larger dt)")
+    rate = abs(r_lin)
+    with np.errstate(all="ignore"):  # a rate of 1e-310 rad/T: the sizes are checked below
+        if man.t_final is not None:
+            t_final = man.t_final
+        elif rate == 0.0:
+            t_final = math.inf
+        elif man.kind == "zigzag":  # about four reversals, drag slowing the turn included
+            t_final = 16.0 * switch_rad / rate + 6.0 * tau
+        else:  # settled, and (with drag slowing the turn) two full turns at the linear rate
+            t_final = max(MIN_SETTLING * tau, 2.0 * 2 * math.pi / rate * 2.0)
+        steps = t_final / dt
+    # bounded as a float, before any integer or array is made of it
+    check(math.isfinite(steps) and steps <= MAX_STEPS,
+          f"the rudder command {command[0]:g}/{command[1]:g} deg turns vehicle "
+          f"{vehicle.name!r} at {math.degrees(rate):.3g} deg/T (linear model): the maneuver "
+          f"would need {_count(steps)} steps of dt = {dt:g} T, at most {MAX_STEPS} (a larger "
+          "rudder angle)")
+    n = int(math.ceil(steps))
     xi, w = vehicle.drag.quadrature()
     out_x = np.empty((n + 1, core.N_PLANT))
     out_sign = np.empty(n + 1)
@@ -155,6 +165,11 @@ def _run(vehicle: Vehicle, man: Maneuver, command: tuple[float, float], switch_r
                           x0, dt, n, command[0], command[1], switch_rad, sense, out_x, out_sign,
                           switch_t)
     return np.arange(n + 1) * dt, out_x, out_sign, switch_t[:min(n_sw, core.MAX_SWITCHES)], dt
+
+
+def _count(steps: float) -> str:
+    """A step count for a message: a few digits, however large."""
+    return "infinitely many" if not math.isfinite(steps) else f"{steps:.3g}"
 
 
 def _crossing(t, h, level):

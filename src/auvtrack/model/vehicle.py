@@ -227,7 +227,7 @@ class Vehicle:
 # --- the vehicle library -------------------------------------------------------------
 
 VEHICLE_KEYS = ("name", "description", "source", "rudder_unit", "rudders", "length_m",
-                "speed_m_per_s", "coefficients", "drag")
+                "speed_m_per_s", "coefficients", "drag", "identified_from")
 
 
 def library_dir():
@@ -277,6 +277,8 @@ def vehicle_from_mapping(data: dict, label: str) -> Vehicle:
         raise ConfigError(f"{label}: unknown vehicle key {unknown[0]!r} "
                           f"(allowed: {', '.join(VEHICLE_KEYS)})")
     data = copy.deepcopy(data)
+    if not isinstance(data.pop("identified_from", {}), dict):  # provenance (auvtrack identify)
+        raise ConfigError(f"{label}: identified_from must be a table")
     coefficients = data.get("coefficients", {})
     if not isinstance(coefficients, dict):
         raise ConfigError(f"{label}: coefficients must be a table")

@@ -13,7 +13,7 @@ import statistics
 from auvtrack.config import files as io
 from auvtrack.reproduce.comparison import KINDS, ComparisonOptions, Condition, build, conditions, to_row
 from auvtrack.reproduce.comparison_report import csv_rows
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Paragraph, Section, Table, fmt
 from auvtrack.reproduce.seed import SEED_REFERENCES
 from auvtrack.reproduce import runs
@@ -29,7 +29,7 @@ def controller_for(kind: str, cond: Condition):
     return runs.seed_controller(kind, for_variation=cond.family == "variation")
 
 
-def run_rows(opts: ComparisonOptions, progress: Progress) -> list:
+def run_rows(opts: ComparisonOptions, progress: Parts) -> list:
     rows = []
     for ref_kind in SEED_REFERENCES:
         for kind in (*KINDS, *BASELINES):
@@ -77,7 +77,7 @@ def baseline_table(rows, limit: float) -> Table:
                  f"The baselines on the common scenarios, {_limit(limit)}")
 
 
-def run(opts: ComparisonOptions, progress: Progress) -> Section:
+def run(opts: ComparisonOptions, progress: Parts) -> Section:
     n = len(SEED_REFERENCES) * (len(KINDS) + len(BASELINES)) * len(conditions(opts)) * len(
         opts.limits_deg)
     progress.begin("baselines", n)

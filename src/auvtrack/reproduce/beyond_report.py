@@ -17,7 +17,7 @@ from auvtrack.model.references import SHAPING_MODES
 from auvtrack.model.shaping import time_scale
 from auvtrack.model.vehicle import Coefficients
 from auvtrack.reproduce.inverse import SteadyState, table2_reference
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Figure, Paragraph, Section, Table, fmt
 
 MARGIN_SWEEP = (0.2, 0.3, 0.4, 0.5)
@@ -56,7 +56,7 @@ def map_part(limit_deg: float):
     return [Paragraph(text), fig], {"beyond_map.csv": io.csv_rows_text(grid).encode()}
 
 
-def shaping_part(opts: BeyondOptions, progress: Progress):
+def shaping_part(opts: BeyondOptions, progress: Parts):
     names = seed_scenarios()
     progress.begin("beyond: shaping the seed scenarios", total=len(names) * 5)
     rows = shaping_study(opts, names, progress)
@@ -142,7 +142,7 @@ def slow_down_part():
     return [Paragraph(text), table], {"beyond_slow_down.csv": io.csv_rows_text(rows).encode()}
 
 
-def nmpc_part(opts: BeyondOptions, progress: Progress):
+def nmpc_part(opts: BeyondOptions, progress: Parts):
     try:
         import casadi  # noqa: F401
     except ImportError:
@@ -185,7 +185,7 @@ def nmpc_part(opts: BeyondOptions, progress: Progress):
     return [table, Paragraph(text)], {"beyond_nmpc.csv": io.csv_rows_text(csv).encode()}
 
 
-def run(opts: BeyondOptions, progress: Progress) -> Section:
+def run(opts: BeyondOptions, progress: Parts) -> Section:
     blocks = [Paragraph(
         "**Not in the seed.** This section goes beyond what the chapter reports: §4.4 gives "
         "the trajectory-only saturation condition for one family of sines; here it is "

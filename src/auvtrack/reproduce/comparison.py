@@ -15,7 +15,7 @@ import numpy as np
 from auvtrack.model.actuators import Rudders
 from auvtrack.model.disturbances import ParameterVariation
 from auvtrack.reproduce import runs
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.seed import (LEGACY_READING, PRIMARY_READING, RUDDER_LIMIT_DEG, SEED_REFERENCES,
                    DisturbanceReading, seed_reference)
 
@@ -112,7 +112,7 @@ def to_row(ref_kind, cond, kind, limit_deg, res) -> Row:
                m["tail_max_error_y_L"], m["max_abs_rudder_cmd_deg"], sat)
 
 
-def run_comparison(opts: ComparisonOptions, progress: Progress = QUIET) -> tuple[Row, ...]:
+def run_comparison(opts: ComparisonOptions, progress: Parts = QUIET) -> tuple[Row, ...]:
     rows = []
     for ref_kind in SEED_REFERENCES:
         for kind in KINDS:

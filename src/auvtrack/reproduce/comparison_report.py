@@ -5,7 +5,7 @@ import math
 
 from auvtrack.config import files as io
 from auvtrack.reproduce.comparison import KIND_LABEL, ComparisonOptions, check_conclusions, conditions, run_comparison
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
 from auvtrack.reproduce.seed import SEED_REFERENCES
 
@@ -59,7 +59,7 @@ def summary(checks) -> Paragraph:
     return Paragraph("Summary — " + "; ".join(parts) + ".")
 
 
-def run(opts: ComparisonOptions, progress: Progress) -> Section:
+def run(opts: ComparisonOptions, progress: Parts) -> Section:
     n = len(SEED_REFERENCES) * 3 * len(conditions(opts)) * len(opts.limits_deg)
     progress.begin("comparison", n)
     rows = run_comparison(opts, progress)

@@ -15,7 +15,7 @@ import numpy as np
 
 from auvtrack.config import files as io
 from auvtrack.reproduce import runs
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.seed import PRIMARY_READING, RUDDER_LIMIT_DEG, DisturbanceReading
 
 
@@ -42,7 +42,7 @@ class FigureOptions:
 
 
 def figure_runs(spec: FigureSpec, reading: DisturbanceReading,
-                progress: Progress = QUIET) -> tuple[dict, dict, float]:
+                progress: Parts = QUIET) -> tuple[dict, dict, float]:
     """({label: Result} under the disturbance, {label: Result} under variation, basis)."""
     base = runs.builtin(spec.builtin)
     nominal = runs.run(base, progress)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from auvtrack.reproduce.figures import FIGURES, FigureOptions, figure_data, figure_runs, plot_figure
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
 
 
@@ -21,7 +21,7 @@ def run_rows(number: int, results: dict) -> list[tuple]:
     return out
 
 
-def run(opts: FigureOptions, progress: Progress) -> Section:
+def run(opts: FigureOptions, progress: Parts) -> Section:
     progress.begin("figures", sum(1 + len(s.fractions) + 2 for s in FIGURES))
     blocks, files, rows, bases, found = [], {}, [], {}, []
     for spec in FIGURES:

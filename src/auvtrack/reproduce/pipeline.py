@@ -9,7 +9,7 @@ import importlib
 import time
 from pathlib import Path
 
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.report import Bullets, Paragraph, Table
 
 TITLE = "auvtrack: reproduction of the seed chapter's simulations (§4)"
@@ -38,12 +38,12 @@ def owned_by_a_reproduction(folder: Path):
     return lambda name: name in REPORT_FILES or (has_report and name.endswith((".csv", ".png")))
 
 
-def run_part(name: str, options, progress: Progress):
+def run_part(name: str, options, progress: Parts):
     module = importlib.import_module(f"{__package__}.{PARTS[name]}")
     return module.run(getattr(options, name), progress)
 
 
-def compile_kernels(parts, progress: Progress = QUIET) -> None:
+def compile_kernels(parts, progress: Parts = QUIET) -> None:
     """Compile (or load from the disk cache) the kernels of the laws ``parts`` run."""
     from auvtrack.engine.precompile import precompile
     from auvtrack.reproduce.runs import builtin
@@ -55,7 +55,7 @@ def compile_kernels(parts, progress: Progress = QUIET) -> None:
     progress.note(f"kernels: ready in {time.perf_counter() - t0:.1f} s")
 
 
-def compute(options, only=None, progress: Progress = QUIET) -> list:
+def compute(options, only=None, progress: Parts = QUIET) -> list:
     """The kernels, the model section, then each selected part in report order."""
     from auvtrack.reproduce.model_report import section
 
@@ -109,7 +109,7 @@ def render(sections, elapsed_s: float, options=None) -> dict[str, bytes]:
 
 
 def reproduce(out: Path | None, only=None, options=None,
-              progress: Progress = QUIET) -> dict[str, bytes]:
+              progress: Parts = QUIET) -> dict[str, bytes]:
     """Compute the selected parts, then make the files the whole content of ``out`` (if
     given; checked first: ``ValueError`` if it cannot be a directory). Interrupted, it
     leaves ``out`` as it was."""

@@ -12,7 +12,7 @@ from auvtrack.control.laws import ComputedTorque, Controller, SPRWarning
 from auvtrack.model.references import Reference
 from auvtrack.config.scenarios import load_scenario
 from auvtrack.engine.simulate import Initial, Result, Scenario, Settings, simulate
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 
 UNLIMITED = Rudders(limit_deg=math.inf)
 
@@ -51,9 +51,9 @@ def scenario(controller: Controller, reference: Reference, t_final_T: float, dt_
                     settings=settings(t_final_T, dt_T, save_every))
 
 
-def run(sc: Scenario, progress: Progress = QUIET) -> Result:
+def run(sc: Scenario, progress: Parts = QUIET) -> Result:
     result = simulate(sc)
-    progress.tick()
+    progress.advance()
     return result
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from auvtrack.model.vehicle import Coefficients
 from auvtrack.reproduce import runs
 from auvtrack.reproduce.inverse import SteadyState, table2_reference, trajectory_rudders_deg
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.seed import RUDDER_LIMIT_DEG
 from auvtrack.reproduce.table2 import SEED_SETUP, run_scenario
 
@@ -71,7 +71,7 @@ def late_window(res, period: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def curve_point(omega: float, opts: CurveOptions, steady: SteadyState,
-                progress: Progress = QUIET) -> CurvePoint:
+                progress: Parts = QUIET) -> CurvePoint:
     c = Coefficients()
     horizon, period = horizon_for(omega, opts), 2 * math.pi / omega
     cl, late, peak, t_late = {}, {}, {}, None
@@ -87,7 +87,7 @@ def curve_point(omega: float, opts: CurveOptions, steady: SteadyState,
     return CurvePoint(omega, steady.max_rudder_deg(omega, c), cl, late, steady_late, peak)
 
 
-def run_curve(opts: CurveOptions, progress: Progress = QUIET) -> tuple[CurvePoint, ...]:
+def run_curve(opts: CurveOptions, progress: Parts = QUIET) -> tuple[CurvePoint, ...]:
     steady = SteadyState()
     return tuple(curve_point(w, opts, steady, progress) for w in opts.omegas)
 
@@ -103,7 +103,7 @@ class OnTrajectoryCheck:
 
 
 def on_trajectory_check(lam: float, omega: float, horizon_T: float, dt_T: float,
-                        progress: Progress = QUIET) -> OnTrajectoryCheck:
+                        progress: Parts = QUIET) -> OnTrajectoryCheck:
     from dataclasses import replace
 
     setup = replace(SEED_SETUP, start="trajectory")

@@ -7,7 +7,7 @@ import numpy as np
 from auvtrack.config import files as io
 from auvtrack.model.vehicle import Coefficients
 from auvtrack.reproduce.inverse import SteadyState
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Figure, Finding, Paragraph, Section, Table, fmt
 from auvtrack.reproduce.saturation import (CurveOptions, SaturationOptions, initial_rudders_deg,
                          on_trajectory_check, run_curve)
@@ -88,7 +88,7 @@ def late_agreement(cols, lambdas) -> float:
                      for lam in lambdas))
 
 
-def run(opts: SaturationOptions, progress: Progress) -> Section:
+def run(opts: SaturationOptions, progress: Parts) -> Section:
     c, co = Coefficients(), opts.curve
     progress.begin("saturation", len(co.omegas) * len(co.lambdas) + len(co.lambdas))
     steady = SteadyState()

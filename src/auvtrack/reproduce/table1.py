@@ -13,7 +13,7 @@ import itertools
 from dataclasses import dataclass
 
 from auvtrack.reproduce import runs
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.seed import (LEGACY_READING, PRIMARY_READING, SEED_FRACTIONS, DisturbanceReading,  # noqa: F401
                    seed_table1_row, table1_reference)
 
@@ -79,7 +79,7 @@ def compared(cells) -> int:
     return sum(1 for c in cells if c.seed_stable is not None)
 
 
-def undisturbed_max_deg(opts: Table1Options, progress: Progress = QUIET) -> dict:
+def undisturbed_max_deg(opts: Table1Options, progress: Parts = QUIET) -> dict:
     """λ -> max |δ| (both rudders) of the undisturbed run: the ``run`` basis."""
     out = {}
     for lam in opts.lambdas:
@@ -90,7 +90,7 @@ def undisturbed_max_deg(opts: Table1Options, progress: Progress = QUIET) -> dict
 
 
 def run_cell(lam: float, fraction: float, reading: DisturbanceReading, basis_deg: float,
-             horizon_T: float, dt_T: float, progress: Progress = QUIET) -> Cell:
+             horizon_T: float, dt_T: float, progress: Parts = QUIET) -> Cell:
     sc = runs.scenario(runs.computed_torque(lam), table1_reference(), horizon_T, dt_T,
                        disturbances=(reading.disturbance(fraction, basis_deg),),
                        name=f"table1-lambda{lam:g}-{fraction:g}")
@@ -101,7 +101,7 @@ def run_cell(lam: float, fraction: float, reading: DisturbanceReading, basis_deg
 
 
 def run_table(reading: DisturbanceReading, basis: dict, opts: Table1Options, dt_T: float,
-              progress: Progress = QUIET) -> tuple[Cell, ...]:
+              progress: Parts = QUIET) -> tuple[Cell, ...]:
     return tuple(run_cell(lam, f, reading, basis[lam], opts.horizon_T, dt_T, progress)
                  for f in opts.fractions for lam in opts.lambdas)
 
@@ -123,7 +123,7 @@ class GridRow:
         return "".join("S" if c.stable else "U" for c in self.cells if c.fraction == fraction)
 
 
-def run_grid(basis: dict, opts: Table1Options, progress: Progress = QUIET) -> tuple:
+def run_grid(basis: dict, opts: Table1Options, progress: Parts = QUIET) -> tuple:
     return tuple(GridRow(r, run_table(r, basis, opts, opts.grid_dt_T, progress))
                  for r in sensitivity_grid())
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from auvtrack.config import files as io
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
 from auvtrack.reproduce.seed import SEED_FRACTIONS, seed_table1_row
 from auvtrack.reproduce.table1 import (GridRow, Table1Options, compared, conclusion_counts, run_grid, run_table,
@@ -258,7 +258,7 @@ def findings(cells, opts: Table1Options) -> tuple[Finding, ...]:
     return tuple(out)
 
 
-def run(opts: Table1Options, progress: Progress) -> Section:
+def run(opts: Table1Options, progress: Parts) -> Section:
     n_grid = len(sensitivity_grid()) * len(opts.lambdas) * len(opts.fractions) if opts.grid else 0
     progress.begin("table1", len(opts.lambdas) * (1 + len(opts.fractions)) + n_grid)
     basis = undisturbed_max_deg(opts, progress)

@@ -20,7 +20,7 @@ from auvtrack.model.vehicle import Coefficients
 from auvtrack.reproduce import runs
 from auvtrack.reproduce.bisection import Bracket, bisect_level, dyadic_depth, halvings_for
 from auvtrack.reproduce.inverse import on_trajectory_initial, table2_reference
-from auvtrack.reproduce.progress import QUIET, Progress
+from auvtrack.engine.progress import QUIET, Parts
 from auvtrack.reproduce.seed import RUDDER_LIMIT_DEG, SEED_TABLE2, SEED_TABLE2_TEXT
 
 
@@ -99,7 +99,7 @@ def run_scenario(lam: float, omega: float, setup: Table2Setup, horizon_T: float,
 
 
 def max_rudder(lam: float, omega: float, setup: Table2Setup, horizon_T: float, dt_T: float,
-               progress: Progress = QUIET) -> float:
+               progress: Parts = QUIET) -> float:
     """max over the run of the rudders' |δ| (equations' unit); inf if the run failed."""
     return setup.measure(runs.run(run_scenario(lam, omega, setup, horizon_T, dt_T),
                                   progress).metrics)
@@ -107,7 +107,7 @@ def max_rudder(lam: float, omega: float, setup: Table2Setup, horizon_T: float, d
 
 def saturation_bracket(lam: float, setup: Table2Setup, opts: Table2Options, *,
                        horizon_T: float | None = None, tol: float | None = None,
-                       dt_T: float | None = None, progress: Progress = QUIET) -> Bracket:
+                       dt_T: float | None = None, progress: Parts = QUIET) -> Bracket:
     h, d = horizon_T or opts.horizon_T, dt_T or opts.dt_T
     return bisect_level(lambda w: max_rudder(lam, w, setup, h, d, progress), opts.omega_lo,
                         opts.omega_hi, setup.level(opts.limit_deg), tol or opts.tol)
@@ -128,7 +128,7 @@ class Table2Row:
         return None if (w is None or self.seed is None) else (w - self.seed) / self.seed
 
 
-def peak_time(lam: float, omega: float, opts: Table2Options, progress: Progress) -> float:
+def peak_time(lam: float, omega: float, opts: Table2Options, progress: Parts) -> float:
     """When the largest rudder command of the run at ω occurs (T)."""
     res = runs.run(run_scenario(lam, omega, SEED_SETUP, opts.horizon_T, opts.dt_T,
                                 save_every=1), progress)
@@ -136,7 +136,7 @@ def peak_time(lam: float, omega: float, opts: Table2Options, progress: Progress)
 
 
 def long_horizon_keeps_bracket(lam: float, b: Bracket, opts: Table2Options,
-                               progress: Progress) -> bool:
+                               progress: Parts) -> bool:
     """Whether the final bracket still brackets the crossing over ``long_horizon_T``."""
     level = SEED_SETUP.level(opts.limit_deg)
     f = [max_rudder(lam, w, SEED_SETUP, opts.long_horizon_T, opts.dt_T, progress)
@@ -144,7 +144,7 @@ def long_horizon_keeps_bracket(lam: float, b: Bracket, opts: Table2Options,
     return f[0] < level <= f[1]
 
 
-def table2_row(lam: float, opts: Table2Options, progress: Progress) -> Table2Row:
+def table2_row(lam: float, opts: Table2Options, progress: Parts) -> Table2Row:
     b = saturation_bracket(lam, SEED_SETUP, opts, progress=progress)
     row = Table2Row(lam, b, SEED_TABLE2.get(lam))
     if b.status != "ok":
@@ -155,7 +155,7 @@ def table2_row(lam: float, opts: Table2Options, progress: Progress) -> Table2Row
                    long_horizon_same=long_horizon_keeps_bracket(lam, b, opts, progress))
 
 
-def run_table2(opts: Table2Options, progress: Progress = QUIET) -> tuple[Table2Row, ...]:
+def run_table2(opts: Table2Options, progress: Parts = QUIET) -> tuple[Table2Row, ...]:
     return tuple(table2_row(lam, opts, progress) for lam in opts.lambdas)
 
 
@@ -170,7 +170,7 @@ class AlternativeRow:
                 for lam, b in self.brackets.items()}
 
 
-def run_alternatives(opts: Table2Options, progress: Progress = QUIET) -> tuple:
+def run_alternatives(opts: Table2Options, progress: Parts = QUIET) -> tuple:
     """Each alternative reading of the setup, bisected on the seed's λ (coarser tol/dt)."""
     out = []
     for setup in ALTERNATIVE_SETUPS:
@@ -186,7 +186,7 @@ def bracket_inference(lo: float = 0.0, hi: float = 2.0) -> dict:
     return {lam: dyadic_depth(text, lo, hi) for lam, text in SEED_TABLE2_TEXT.items()}
 
 
-def seed_style_brackets(opts: Table2Options, progress: Progress = QUIET) -> dict:
+def seed_style_brackets(opts: Table2Options, progress: Parts = QUIET) -> dict:
     """λ -> final bracket of a bisection on [0, 2] stopped at width <= 1e-3 (11 halvings):
     the bracket and stopping rule the printed digits point to (see :func:`bracket_inference`)."""
     o = replace(opts, omega_lo=0.0, omega_hi=2.0)

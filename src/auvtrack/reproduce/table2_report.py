@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from auvtrack.config import files as io
-from auvtrack.reproduce.progress import Progress
+from auvtrack.engine.progress import Parts
 from auvtrack.reproduce.report import Assumption, Finding, Paragraph, Section, Table, fmt
 from auvtrack.reproduce.seed import SEED_TABLE2, SEED_TABLE2_TEXT
 from auvtrack.reproduce.table2 import (SETUP_DESCRIPTION, Table2Options, bracket_inference, expected_halvings,
@@ -153,7 +153,7 @@ def findings(rows) -> tuple[Finding, ...]:
     return tuple(out)
 
 
-def run(opts: Table2Options, progress: Progress) -> Section:
+def run(opts: Table2Options, progress: Parts) -> Section:
     progress.begin("table2")
     rows = run_table2(opts, progress)
     seed_style = seed_style_brackets(opts, progress)
