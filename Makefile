@@ -1,11 +1,12 @@
 # make demo  — set up .venv and reproduce the seed chapter into ./reproduction
 # make test  — set up .venv and run the test suite (what CI runs)
-# make bench — the speed benchmarks (figures go into the README)
+# make bench — the speed benchmarks (figures go into docs/performance.md)
+# make docs  — the documentation site, built strict into ./site
 PYTHON ?= python3
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 
-.PHONY: demo test test-all bench clean
+.PHONY: demo test test-all bench docs clean
 
 # the reproduction needs the package and CasADi (its NMPC part) only; the tests need every extra.
 # --no-compile: modules are byte-compiled when first imported, not all at install (half its time)
@@ -23,10 +24,10 @@ demo: $(VENV)/.installed-demo
 	$(VENV)/bin/auvtrack reproduce --out reproduction
 
 test: $(VENV)/.installed
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile  # both cores, a test file per worker
 
 test-all: $(VENV)/.installed
-	$(PY) -m pytest -q -m ''
+	$(PY) -m pytest -q -n 2 --dist loadfile -m ''
 
 bench: $(VENV)/.installed
 	$(PY) bench/bench_core.py
@@ -35,6 +36,11 @@ bench: $(VENV)/.installed
 	$(PY) bench/bench_envs.py
 	$(PY) bench/bench_kernel.py
 	$(PY) bench/bench_peers.py
+	$(PY) bench/bench_identify.py
+	$(PY) bench/bench_refusals.py
+
+docs: $(VENV)/.installed
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 clean:
-	rm -rf $(VENV) reproduction build src/*.egg-info
+	rm -rf $(VENV) reproduction build site src/*.egg-info

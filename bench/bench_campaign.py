@@ -1,6 +1,6 @@
 """Campaign speed: the batch engine against the single-run kernel, and 10,000 runs.
 
-Prints (as a Markdown table, for the README):
+Prints (as a Markdown table, for the performance page of the docs):
 
 * the cost of one RK4 step, single run (``simulate``) and in a batch on one thread;
 * the parallel efficiency of the batch on all cores (T_1 / (n · T_n));

@@ -1,7 +1,7 @@
 """Kernel speed: the batch engine against the single-run kernel, C, JAX and itself on
 the previous commit, every ratio measured in the same run.
 
-Prints (as a Markdown table, for the README: measure, figure, target), with the load
+Prints (as a Markdown table, for the performance page of the docs: measure, figure, target), with the load
 average before and after:
 
 * per run-step on one thread, for each of the three laws: single run (``Simulation``) and

@@ -1,7 +1,7 @@
 """What a constant cross current does to each law, under each navigation option.
 
-Prints the Markdown table of the README's "Ocean currents" section (a test checks that the
-README holds this script's output):
+Prints the Markdown table of the docs' page "Currents and relative velocity" (a test checks
+that docs/explanation/currents.md holds this script's output):
 
     PYTHONPATH=src python examples/current_effects.py
 

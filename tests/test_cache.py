@@ -1,8 +1,9 @@
 """The compiled kernels' disk cache, in fresh processes: a user's law is found again (no
 recompilation), a changed helper invalidates the cache, and NUMBA_DISABLE_JIT=1 runs the
-same loop as plain Python (for debugging a law). Evidence from numba's own counters
-(``dispatcher.stats``), not from timings."""
+loop as plain Python (for debugging a law), tracking as the closed form says. Evidence
+from numba's own counters (``dispatcher.stats``), not from timings."""
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -38,16 +39,19 @@ class MyLaw(ComputedTorque):
 '''
 
 RUN = '''
-import json, sys
+import json, math, sys
 from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import sim
 from auvtrack.engine.simulate import Scenario, Settings, simulate
+from auvtrack.model.actuators import Rudders
 law = ComputedTorque() if sys.argv[1:] == ["builtin"] else __import__("mylaw").MyLaw()
-r = simulate(Scenario(controller=law, settings=Settings(t_final=0.05, save_every=10)))
+r = simulate(Scenario(controller=law, rudders=Rudders(limit_deg=math.inf),
+                      settings=Settings(t_final=0.05, save_every=10)))
 st = getattr(sim.advance, "stats", None)  # None: NUMBA_DISABLE_JIT (a plain function)
 print(json.dumps({"hits": st and sum(st.cache_hits.values()),
                   "misses": st and sum(st.cache_misses.values()), "compiled": st is not None,
-                  "y": r.plant_states[-1, 1], "verdict": r.verdict}))
+                  "y": r.plant_states[-1, 1], "psi": r.plant_states[-1, 2],
+                  "verdict": r.verdict}))
 '''
 
 
@@ -69,19 +73,22 @@ def test_a_users_law_loads_from_the_cache_in_a_new_process(tmp_path):
     assert second["y"] == first["y"] and second["verdict"] == "stable"
 
 
-def test_disable_jit_runs_the_same_loop_in_python(tmp_path):
-    """Pure Python (no compilation at all): the built-in law and a user's copy of it give the
-    compiled run's result (to rounding: libm and numpy may differ in the last bit)."""
-    from auvtrack.control.laws import ComputedTorque
-    from auvtrack.engine.simulate import Scenario, Settings, simulate
+def test_disable_jit_runs_the_loop_in_python_and_it_tracks_as_eq_8_says(tmp_path):
+    """Pure Python (no compilation at all): the built-in law and a user's law built from
+    its kernels, on the exact model without a rudder limit, end where the closed-form error
+    of Eq. (8) puts them, ỹ and ψ̃ solving ë + 2λė + λ²e = 0 (λ = 5, the seed's §4.1 run:
+    ẏ(0) = sin 30°, ẏ_d(0) = 2, ψ_d(0) = 1 rad), to RK4's error over 50 steps."""
+    def closed_form(e0, ed0, lam, t):
+        return (e0 + (ed0 + lam * e0) * t) * math.exp(-lam * t)
+
+    t, lam, psi0 = 0.05, 5.0, math.radians(30.0)
+    y = 2.0 * math.sin(t) + closed_form(0.0, math.sin(psi0) - 2.0, lam, t)
+    psi = math.cos(2.0 * t) + closed_form(psi0 - 1.0, 0.0, lam, t)
     (tmp_path / "mylaw.py").write_text(USER_LAW)
-    compiled = simulate(Scenario(controller=ComputedTorque(),
-                                 settings=Settings(t_final=0.05, save_every=10)))
-    y = compiled.plant_states[-1, 1]
     for law in ("builtin", "user"):
         plain = run(tmp_path, ROOT / "src", {"NUMBA_DISABLE_JIT": "1"}, law)
         assert not plain["compiled"] and plain["verdict"] == "stable"
-        assert abs(plain["y"] - y) <= 1e-12 * max(1.0, abs(y))
+        assert abs(plain["y"] - y) < 1e-10 and abs(plain["psi"] - psi) < 1e-10, (law, plain)
 
 
 @pytest.mark.slow

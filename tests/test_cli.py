@@ -148,16 +148,24 @@ def test_unknown_scenario_and_missing_file(tmp_path, capsys):
         assert code == 2 and err == f"auvtrack: error: {d}: is a directory, not a scenario file\n"
 
 
-def test_out_that_cannot_be_created_is_refused_before_the_run(tmp_path, capsys):
-    """/proc passes every permission check as root but takes no new folder."""
-    import time
-    t0 = time.perf_counter()
+def test_out_that_cannot_be_created_is_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    """/proc passes every permission check as root but takes no new folder. The 200 T run
+    is not simulated first (how long the refusal takes: bench/bench_refusals.py)."""
+    from auvtrack.engine import simulate as engine_simulate
+    simulated = []
+
+    def no_simulation(*args, **kwargs):
+        simulated.append(args)
+        raise RuntimeError("simulated before the refusal")
+
+    monkeypatch.setattr(engine_simulate, "simulate", no_simulation)
     code, out, err = run(["run", "--scenario", "seed-ct", "--set", "settings.t_final=200",
                           "--out", "/proc/auvtrack-out"], capsys)
+    assert simulated == []
     assert code == 2 and not out
     assert err.startswith("auvtrack: error: --out /proc/auvtrack-out: cannot write there")
     assert len(err.splitlines()) == 1
-    assert time.perf_counter() - t0 < 5.0  # 200 T at dt = 1e-3 were not simulated first
+    monkeypatch.undo()
     # a folder that the probe created is removed again when the command then fails
     code, _, err = run(["montecarlo", str(tmp_path / "none.toml"), "--out", str(tmp_path / "m")],
                        capsys)

@@ -1,7 +1,10 @@
 """The public control-law interface: a user's law works everywhere a built-in works.
 
 The user's law is ``examples/my_law.py`` (computed torque written from the seed's equations
-through the public interface only), the same code as the README's "Your own controller".
+through the public interface only), the same code as the docs' tutorial "Your own law".
+It is checked against the closed-form error of Eq. (8) and, held, against the sampled-data
+loop DOP853 integrates; every other path (entry point, batch, CLI, campaigns, sweeps) must
+give what ``simulate`` gives for the same law.
 """
 import csv
 import dataclasses
@@ -63,10 +66,10 @@ def _write(tmp_path, text, name="my.toml"):
 
 
 def _agree(a, b, tol=1e-12):
-    """Largest difference of every saved series (user units) below ``tol``."""
+    """Largest difference of every saved series (user units) at most ``tol`` (0: equal)."""
     for x, y in ((a.states, b.states), (a.rudders, b.rudders), (a.references, b.references)):
         assert x.shape == y.shape
-        assert np.max(np.abs(x - y)) < tol
+        assert np.max(np.abs(x - y)) <= tol
     assert a.verdict == b.verdict == "stable"
 
 
@@ -76,59 +79,85 @@ def test_layouts_match_the_kernels():
 
 
 def test_readme_example_is_the_tested_module():
-    """The README's "Your own controller" code is examples/my_law.py, verbatim."""
-    readme = (ROOT / "README.md").read_text()
-    section = readme.split("## Your own controller", 1)[1]
+    """The docs' "Your own law" code is examples/my_law.py, verbatim."""
+    section = (ROOT / "docs" / "tutorials" / "own-law.md").read_text()
     block = re.search(r"```python\n# examples/my_law.py\n(.*?)```", section, re.S).group(1)
     assert block == (EXAMPLES / "my_law.py").read_text()
     toml = re.search(r"```toml\n# my-ct.toml\n(.*?)```", section, re.S).group(1)
     assert toml.strip() == USER_TOML.strip()
 
 
-def test_user_law_reproduces_builtin_computed_torque(tmp_path, user_module):
-    builtin = simulate(load_scenario("seed-ct"))
+def closed_form(e0, ed0, lam, t):
+    """Solution of ë + 2λė + λ²e = 0 (seed Eq. 8 with zero right-hand side)."""
+    return (e0 + (ed0 + lam * e0) * t) * np.exp(-lam * t)
+
+
+def test_user_law_tracks_as_the_closed_form_of_eq_8(tmp_path, user_module):
+    """The user's computed torque on the exact model (the seed's §4.1 run, 30 T): ỹ and ψ̃
+    solve ë + 2λė + λ²e = 0 from ẏ(0) - ẏ_d(0) = sin 30° - 2 and ψ(0) - ψ_d(0) = 30° - 1 rad."""
     mine = load_scenario(str(_write(tmp_path, USER_TOML)))
     assert type(mine.controller) is user_module.MyComputedTorque
     assert mine.controller.kind == KIND
-    _agree(simulate(mine), builtin)
+    r = simulate(mine)
+    assert r.verdict == "stable"
+    psi0 = math.radians(30.0)
+    ey = closed_form(0.0, math.sin(psi0) - 2.0, 5.0, r.t)
+    ep = closed_form(psi0 - 1.0, 0.0, 5.0, r.t)
+    assert np.max(np.abs(r.column("error_y_L") - ey)) < 1e-6
+    assert np.max(np.abs(np.radians(r.column("error_psi_deg")) - ep)) < 1e-6
 
 
 def test_entry_point_names_a_law(tmp_path, monkeypatch, user_module):
     dist = tmp_path / "site" / "my_laws-1.0.dist-info"
     dist.mkdir(parents=True)
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-laws\nVersion: 1.0\n")
-    (dist / "entry_points.txt").write_text(f"[auvtrack.control.laws]\nmy-ct = {KIND}\n")
+    # the group the README and docs name (public: users' packages register under it)
+    (dist / "entry_points.txt").write_text(f"[auvtrack.controllers]\nmy-ct = {KIND}\n")
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     assert controller_class("my-ct") is user_module.MyComputedTorque
     sc = load_scenario(str(_write(tmp_path, USER_TOML.replace(KIND, "my-ct"))))
-    _agree(simulate(sc), simulate(load_scenario("seed-ct")))
+    assert type(sc.controller) is user_module.MyComputedTorque
+    by_module = load_scenario(str(_write(tmp_path, USER_TOML, "by-module.toml")))
+    _agree(simulate(sc), simulate(by_module), tol=0.0)  # the same law, whatever it is called
 
 
-def test_batch_and_sample_and_hold_agree_with_builtin(user_module):
-    """simulate_batch and control_period (held command) give the built-in's numbers."""
-    base = load_scenario("seed-ct", ["settings.t_final=5"])
+def test_batch_and_sample_and_hold_with_a_user_law(user_module):
+    """simulate_batch gives the user's law's single runs bit for bit, continuous and held
+    (control_period); the held run is the sampled-data loop DOP853 integrates from the
+    seed's equations (test_python_law.held_loop_dop853), to RK4's error."""
+    from test_python_law import held_loop_dop853
+
+    law = user_module.MyComputedTorque()
+    base = dataclasses.replace(load_scenario("seed-ct", ["settings.t_final=5"]), controller=law)
     held = dataclasses.replace(base, settings=Settings(dt=1e-3, t_final=5, control_period=0.05))
-    scenarios = [base, held, dataclasses.replace(base, controller=user_module.MyComputedTorque()),
-                 dataclasses.replace(held, controller=user_module.MyComputedTorque())]
-    batch = simulate_batch(scenarios, save_every=None)
-    for mine, ref in ((2, 0), (3, 1)):
-        _agree(batch.result(mine), batch.result(ref))
-        for name in ("rms_error_y_L", "tail_rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
-            assert batch.metrics[mine][name] == pytest.approx(batch.metrics[ref][name],
-                                                              rel=1e-11)
+    batch = simulate_batch([base, held], save_every=None)
+    for i, sc in enumerate((base, held)):
+        single = simulate(sc)
+        _agree(batch.result(i), single, tol=0.0)
+        assert batch.metrics[i] == single.metrics
+    r = batch.result(1)
+    states, _ = held_loop_dop853(held, 0.05, r.t)
+    assert np.max(np.abs(r.column("y_L") - states[:, 1])) < 1e-9
+    assert np.max(np.abs(np.radians(r.column("psi_deg")) - states[:, 2])) < 1e-9
     # holding changes the run (it is a different loop), and by the order of the hold
     d = np.max(np.abs(batch.result(1).states[:, 1] - batch.result(0).states[:, 1]))
     assert 1e-4 < d < 0.1
 
 
 def test_cli_run_montecarlo_and_sweep_with_a_user_law(tmp_path, capsys, user_module):
+    """The commands fly the user's law as the API does: ``run`` gives ``simulate`` of its
+    scenario file, each Monte Carlo run is that run replayed alone, each sweep cell is the
+    scenario with that gain simulated alone (the law itself: the closed-form test above)."""
+    from auvtrack.campaign.run import replay
+    from auvtrack.config.spec import load_spec
+
     scen = _write(tmp_path, USER_TOML)
     code = main(["run", "--scenario", str(scen), "--set", "settings.t_final=3",
                  "--out", str(tmp_path / "run")])
     assert code == 0
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    ref = simulate(load_scenario("seed-ct", ["settings.t_final=3"])).metrics
-    assert metrics["rms_error_y_L"] == pytest.approx(ref["rms_error_y_L"], rel=1e-11)
+    ref = simulate(load_scenario(str(scen), ["settings.t_final=3"])).metrics
+    assert metrics["rms_error_y_L"] == pytest.approx(ref["rms_error_y_L"], rel=1e-12)
 
     spec = """
 name = "mine"
@@ -144,28 +173,29 @@ tail_max_error_y_L = 0.5
 coefficients.Y_v = {{dist = "normal", rel_std = 0.2}}
 initial.y = {{dist = "normal", mean = 0.0, std = 0.2}}
 """
-    builtin_scen = _write(tmp_path, (ROOT / "src/auvtrack/data/scenarios/seed-ct.toml").read_text(),
-                          "ct.toml")
-    rows = {}
-    for label, path in (("mine", scen), ("builtin", builtin_scen)):
-        spec_file = _write(tmp_path, spec.format(scenario=path.as_posix()), f"{label}.spec.toml")
-        assert main(["montecarlo", str(spec_file), "--out", str(tmp_path / f"mc-{label}"),
-                     "--no-progress"]) == 0
-        with open(tmp_path / f"mc-{label}" / "summary.csv") as f:
-            rows[label] = list(csv.DictReader(f))
-    assert len(rows["mine"]) == 6
-    for a, b in zip(rows["mine"], rows["builtin"]):
-        assert float(a["rms_error_y_L"]) == pytest.approx(float(b["rms_error_y_L"]), rel=1e-10)
+    spec_file = _write(tmp_path, spec.format(scenario=scen.as_posix()), "mine.spec.toml")
+    assert main(["montecarlo", str(spec_file), "--out", str(tmp_path / "mc"),
+                 "--no-progress"]) == 0
+    with open(tmp_path / "mc" / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    loaded = load_spec(str(spec_file))
+    for i, row in enumerate(rows):
+        alone = replay(loaded, i)
+        assert type(alone.scenario.controller) is user_module.MyComputedTorque
+        assert float(row["rms_error_y_L"]) == pytest.approx(alone.metrics["rms_error_y_L"],
+                                                            rel=1e-9)  # 10 digits in the CSV
+    assert len({row["rms_error_y_L"] for row in rows}) == 6  # the draws changed the runs
 
-    for label, path, key in (("mine", scen, "controller.lam"),
-                             ("builtin", builtin_scen, "controller.lambda")):
-        assert main(["sweep", "--scenario", str(path), "--set", "settings.t_final=2",
-                     "--x", f"{key}=3,5", "--out", str(tmp_path / f"sw-{label}"),
-                     "--no-progress"]) == 0
-        with open(tmp_path / f"sw-{label}" / "sweep.csv") as f:
-            rows[label] = [float(r["tail_rms_error_y_L"]) for r in csv.DictReader(f)]
-    assert len(rows["mine"]) == 2 and rows["mine"][0] > rows["mine"][1]
-    np.testing.assert_allclose(rows["mine"], rows["builtin"], rtol=1e-10)
+    assert main(["sweep", "--scenario", str(scen), "--set", "settings.t_final=2",
+                 "--x", "controller.lam=3,5", "--out", str(tmp_path / "sw"),
+                 "--no-progress"]) == 0
+    with open(tmp_path / "sw" / "sweep.csv") as f:
+        swept = [float(r["tail_rms_error_y_L"]) for r in csv.DictReader(f)]
+    alone = [simulate(load_scenario(str(scen), ["settings.t_final=2", f"controller.lam={lam}"]))
+             .metrics["tail_rms_error_y_L"] for lam in (3, 5)]
+    assert len(swept) == 2 and swept[0] > swept[1]
+    np.testing.assert_allclose(swept, alone, rtol=1e-10)
     capsys.readouterr()
 
 
@@ -226,30 +256,31 @@ def test_cli_unknown_kind_exits_2(tmp_path, capsys):
 
 
 def test_readme_montecarlo_spec_runs_the_users_law(tmp_path, capsys, user_module):
-    """The README's campaign spec of the user's law, with 6 of its 1,000 runs: every run
-    equals the same campaign flown by the built-in computed torque (an independent law)."""
-    section = (ROOT / "README.md").read_text().split("## Your own controller", 1)[1]
+    """The docs' campaign spec of the user's law, with 6 of its 1,000 runs: every run
+    is that run of the user's law replayed alone (the law itself: the closed-form test)."""
+    section = (ROOT / "docs" / "tutorials" / "monte-carlo.md").read_text()
     spec = re.search(r"```toml\n# my-ct-montecarlo.toml\n(.*?)```", section, re.S).group(1)
     assert "runs = 1000" in spec and 'scenario = "my-ct.toml"' in spec
     command = re.search(r"^.*auvtrack montecarlo my-ct-montecarlo.toml --runs 1000.*$", section,
                         re.M)
-    assert command, "the README shows no 1,000-run command"
-    builtin = USER_TOML.replace(f'kind = "{KIND}"\nlam', 'kind = "computed_torque"\nlambda')
-    assert builtin != USER_TOML
-    rows = {}
-    for label, scenario in (("mine", USER_TOML), ("builtin", builtin)):
-        folder = tmp_path / label
-        folder.mkdir()
-        _write(folder, scenario, "my-ct.toml")
-        spec_file = _write(folder, spec, "my-ct-montecarlo.toml")
-        assert main(["montecarlo", str(spec_file), "--runs", "6", "--chunk-runs", "3",
-                     "--out", str(folder / "mc"), "--no-progress"]) == 0
-        with open(folder / "mc" / "summary.csv") as f:
-            rows[label] = list(csv.DictReader(f))
-    assert len(rows["mine"]) == len(rows["builtin"]) == 6
-    for a, b in zip(rows["mine"], rows["builtin"]):
-        assert a["verdict"] == b["verdict"] and a["failed"] == b["failed"]
-        assert a["u"] == b["u"] and a["coefficients.N_v"] == b["coefficients.N_v"]
+    assert command, "the Monte Carlo tutorial shows no 1,000-run command"
+    from auvtrack.campaign.run import replay
+    from auvtrack.config.spec import load_spec
+
+    _write(tmp_path, USER_TOML, "my-ct.toml")
+    spec_file = _write(tmp_path, spec, "my-ct-montecarlo.toml")
+    assert main(["montecarlo", str(spec_file), "--runs", "6", "--chunk-runs", "3",
+                 "--out", str(tmp_path / "mc"), "--no-progress"]) == 0
+    with open(tmp_path / "mc" / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    loaded = load_spec(str(spec_file), runs=6)
+    for i, row in enumerate(rows):
+        alone = replay(loaded, i)
+        assert type(alone.scenario.controller) is user_module.MyComputedTorque
+        assert row["verdict"] == alone.verdict
+        assert float(row["u"]) == pytest.approx(alone.scenario.vehicle.coefficients.u, rel=1e-9)
         for name in ("rms_error_y_L", "tail_max_error_psi_deg", "max_abs_rudder_cmd_deg"):
-            assert float(a[name]) == pytest.approx(float(b[name]), rel=1e-10)
+            assert float(row[name]) == pytest.approx(alone.metrics[name], rel=1e-9), name
+    assert len({row["u"] for row in rows}) == 6  # the draws changed the runs
     capsys.readouterr()

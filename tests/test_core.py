@@ -360,16 +360,28 @@ def test_quiet_channels_do_not_change_the_others_draws():
     assert out[1] == 0.5 * rng.gaussian(1, 2, 3, 1) and out[4] == 2.0 * rng.gaussian(1, 2, 3, 4)
 
 
-def test_one_mixer_for_noise_and_campaign_inputs():
+# Published outputs of splitmix64 (Vigna's reference splitmix64.c: state += golden, then
+# the finalizer): the first five from state 0, the first three from state 1234567
+# (6457827717110365317, ... as Java's SplittableRandom gives them).
+SPLITMIX64 = {0: (0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F,
+                  0xF88BB8A8724C81EC, 0x1B39896A51A8749B),
+              1234567: (0x599ED017FB08FC85, 0x2C73F08458540FA5, 0x883EBCE5A3F27C77)}
+
+
+def test_one_mixer_for_noise_and_campaign_inputs_is_splitmix64():
+    """The noise's mixer in numpy and compiled, and the campaign inputs' mixer, on the Weyl
+    sequence seed + k·golden give splitmix64's published outputs."""
     from auvtrack.model import distributions
-    z = np.array([0, 1, 2**63, 2**64 - 1], dtype=np.uint64)
-    with np.errstate(over="ignore"):
-        assert np.array_equal(distributions._mix(z), rng.mix64(z))
-        assert np.array_equal(rng.mix64(z), [rng._mix64(v) for v in z])
-    assert rng.mix64(np.uint64(0)) == 0  # splitmix64's finalizer fixes 0
-    # known value of the splitmix64 sequence: first output for seed 0 is mix(golden)
-    with np.errstate(over="ignore"):
-        assert rng.mix64(rng.GOLDEN) == np.uint64(0xE220A8397B1DCDAF)
+    for seed, outputs in SPLITMIX64.items():
+        k = np.arange(1, len(outputs) + 1, dtype=np.uint64)
+        with np.errstate(over="ignore"):
+            states = np.uint64(seed) + k * rng.GOLDEN
+            want = np.array(outputs, dtype=np.uint64)
+            assert np.array_equal(rng.mix64(states), want)
+            assert np.array_equal(distributions._mix(states), want)
+        assert [int(rng._mix64(z)) for z in states] == list(outputs)  # compiled
+    assert rng.GOLDEN == np.uint64(0x9E3779B97F4A7C15)
+    assert rng.mix64(np.uint64(0)) == 0  # the finalizer fixes 0
 
 
 def test_filtered_accelerations_converge_to_ideal_measurement():

@@ -281,7 +281,7 @@ def test_learned_policy_reads_the_trained_gains(tmp_path, monkeypatch):
 
 
 def test_readme_documents_the_observation_as_defined():
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "tutorials" / "gymnasium.md").read_text()
     for i, name, quantity, unit, scale in (d.values() for d in T.describe()):
         row = next((ln for ln in readme.splitlines() if ln.startswith(f"| {i} | `{name}` |")),
                    None)
@@ -291,7 +291,7 @@ def test_readme_documents_the_observation_as_defined():
 
 
 def test_readme_documents_the_action_and_reward_as_defined():
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "tutorials" / "gymnasium.md").read_text()
     env, w = E.TrackingEnv(), T.Reward()
     a = env.action_space
     assert (a.shape, a.dtype, a.low.tolist(), a.high.tolist()) == ((2,), np.float32,
@@ -368,36 +368,57 @@ def test_packed_episodes_are_the_monte_carlo_packing(spec):
             assert a.dtype == b.dtype and np.array_equal(a, b), name
 
 
-def test_observation_and_cost_are_their_numpy_formulas_to_the_bit():
-    """The compiled observation and cost against the documented formulas in numpy (errors
-    measured minus reference, feedforward, rudders / limit; clipped errors squared), on
-    random rows with NaN and ±inf entries (an ended run)."""
-    rng = np.random.default_rng(1)
-    n = 500
-    meas, ref = rng.normal(0, 80, (n, 8)), rng.normal(0, 80, (n, 6))
-    state, rud = rng.normal(0, 5, (n, 7)), rng.normal(0, 40, (n, 2))
-    lim, act = rng.uniform(1, 40, n), rng.uniform(-1, 1, (n, 2))
-    for arr in (meas, ref, state, rud):
-        arr.flat[rng.integers(0, arr.size, 30)] = rng.choice([np.nan, np.inf, -np.inf], 30)
-    with np.errstate(invalid="ignore"):
-        obs = np.empty((n, T.N_OBS))
-        obs[:, :4] = meas[:, [T.MEAS_Y, T.MEAS_YDOT, T.MEAS_PSI, T.MEAS_R]] \
-            - ref[:, [T.REF_Y, T.REF_YDOT, T.REF_PSI, T.REF_PSIDOT]]
-        obs[:, 4:9] = ref[:, [T.REF_YDOT, T.REF_YDDOT, T.REF_PSI, T.REF_PSIDOT, T.REF_PSIDDOT]]
-        obs[:, 9:] = rud / lim[:, None]
-        obs = np.nan_to_num(obs / T._SCALE, nan=0.0, posinf=T.OBS_BOUND, neginf=-T.OBS_BOUND)
-        want = np.clip(obs, T.OBS_LOW, T.OBS_HIGH).astype(np.float32)
-        got = T.observe(meas, ref, rud, lim)
-        assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
-        assert T.observe(meas[3:4], ref[3:4], rud[3:4], lim[3:4]).tobytes() == want[3:4].tobytes()
-        w, bounds = T.Reward(2, 3, 0.5), (5.0, 1.5)
-        ey = np.clip(state[:, T.X_Y] - ref[:, T.REF_Y], -bounds[0], bounds[0])
-        ep = np.clip(state[:, T.X_PSI] - ref[:, T.REF_PSI], -bounds[1], bounds[1])
-        cost = (w.weight_y * (ey * ey) + w.weight_psi * (ep * ep)
-                + w.weight_rudder * (act[:, 0] * act[:, 0] + act[:, 1] * act[:, 1]))
-        want = 0.05 * np.nan_to_num(cost, nan=0.0)
-        assert np.isnan(cost).any()
-        assert T.step_cost(state, ref, act, w, 0.05, bounds).tobytes() == want.tobytes()
+def test_observation_and_cost_on_rows_worked_by_hand():
+    """The compiled observation and step cost on rows whose values are worked out by hand
+    (exact binary fractions): errors measured minus reference, feedforward, rudder /
+    limit; an entry beyond the bound clipped to it; an ended run's NaN an entry of 0 and
+    its ±inf the bound; errors in the cost clipped to the divergence bounds, a non-finite
+    cost 0. Each row's numbers do not depend on the rows beside it. (Finite rows from a
+    real run: test_observation_and_dynamics_match_the_seed_plant_under_dop853.)"""
+    nan, inf = math.nan, math.inf
+    meas, ref = np.zeros((4, 8)), np.zeros((4, 6))
+    rud, lim = np.zeros((4, 2)), np.full(4, 30.0)
+    # row 0: plain numbers
+    meas[0, [T.MEAS_Y, T.MEAS_YDOT, T.MEAS_PSI, T.MEAS_R]] = 1.5, 0.75, 0.25, -0.5
+    ref[0] = 0.5, 0.25, -2.0, 0.125, 0.5, 3.0  # y, ẏ, ÿ, ψ, ψ̇, ψ̈ desired
+    rud[0] = 15.0, -30.0
+    # row 1: beyond the bounds
+    meas[1, [T.MEAS_Y, T.MEAS_YDOT]] = 250.0, -1e5
+    ref[1, T.REF_PSIDDOT] = 1000.0
+    rud[1] = 45.0, -60.0
+    # row 2: an ended run (non-finite entries)
+    meas[2, [T.MEAS_Y, T.MEAS_PSI, T.MEAS_R]] = nan, inf, -inf
+    ref[2, T.REF_YDOT] = nan
+    rud[2] = nan, inf
+    # row 3: 0.1 is no float32: rounded to the nearest
+    meas[3, T.MEAS_Y] = 0.1
+    want = np.array([
+        [1.0, 0.5, 0.125, -1.0, 0.25, -2.0, 0.125, 0.5, 3.0, 0.5, -1.0],
+        [100.0, -100.0, 0, 0, 0, 0, 0, 0, 100.0, 1.0, -1.0],
+        [0, 0, 100.0, -100.0, 0, 0, 0, 0, 0, 0, 1.0],
+        [0.1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]], dtype=np.float32)
+    got = T.observe(meas, ref, rud, lim)
+    assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
+    space = E.TrackingEnv().observation_space
+    assert all(space.contains(row) for row in got)
+    for k in range(4):
+        assert T.observe(meas[k:k + 1], ref[k:k + 1], rud[k:k + 1], lim[k:k + 1]).tobytes() \
+            == want[k:k + 1].tobytes()
+
+    w, bounds, period = T.Reward(2.0, 3.0, 0.5), (5.0, 1.5), 0.05
+    state, ref, act = np.zeros((5, 7)), np.zeros((5, 6)), np.zeros((5, 2))
+    state[0, [T.X_Y, T.X_PSI]], ref[0, [T.REF_Y, T.REF_PSI]] = (1.5, 0.75), (0.5, 0.25)
+    act[0] = 0.5, -1.0  # 2·1² + 3·0.5² + 0.5·(0.5² + 1²) = 3.375
+    state[1, [T.X_Y, T.X_PSI]] = 12.0, -4.0  # clipped to (5, -1.5): 2·25 + 3·2.25 = 56.75
+    state[2, [T.X_Y, T.X_PSI]] = 5.0, -1.5  # at the bounds: the same cost
+    state[3, T.X_Y] = inf  # the bound: 2·25 = 50
+    state[4, T.X_PSI] = nan  # an ended run: no cost (its penalty is paid instead)
+    cost = T.step_cost(state, ref, act, w, period, bounds)
+    np.testing.assert_allclose(cost, period * np.array([3.375, 56.75, 56.75, 50.0, 0.0]),
+                               rtol=1e-15, atol=0)
+    for k in range(5):
+        assert T.step_cost(state[k:k + 1], ref[k:k + 1], act[k:k + 1], w, period,
+                           bounds)[0] == cost[k]
 
 
 def test_episodes_of_blocks_padded_differently_are_padded_as_packing_pads():

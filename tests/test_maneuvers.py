@@ -121,7 +121,7 @@ def test_nps_auv_ii_steady_turn_matches_npsauv_m():
     strips, dx = L/10) adds drag and turns the vehicle more slowly, by 2.5 %."""
     L, U = 5.3, 1.5
     T = L / U
-    m = turning_circle(load_vehicle("nps-auv-ii")).metrics
+    m = turning_circle(load_vehicle("nps-auv-ii-1994")).metrics
     fine = np.linspace(-L / 2, L / 2, 20001)
     w = np.full(fine.size, fine[1] - fine[0])
     w[[0, -1]] /= 2

@@ -126,9 +126,9 @@ def test_cli_runs_an_nmpc_scenario_file(tmp_path, capsys):
     import json
 
     from auvtrack import cli
-    from auvtrack.control.nmpc import builtin_path
+    from auvtrack.config.scenarios import nmpc_builtin_path
 
-    text = builtin_path("baseline-nmpc").read_text().replace("t_final = 30", "t_final = 0.3")
+    text = nmpc_builtin_path("baseline-nmpc").read_text().replace("t_final = 30", "t_final = 0.3")
     f = tmp_path / "short.toml"
     f.write_text(text)
     out = tmp_path / "out"

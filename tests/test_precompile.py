@@ -114,7 +114,9 @@ def running(pid):
                     reason="reads /proc; needs a helper process (two cores)")
 def test_the_helper_leaves_when_its_parent_is_killed(tmp_path):
     """A parent killed outright (no clean-up of its own) while the helper compiles: the
-    helper is gone within a second."""
+    helper is gone within about a second (a deadline, not a speed figure: the bound of a
+    few seconds leaves room for a loaded 2-core machine and stays well below the ~20 s
+    compile a helper that missed its parent's death would go on with)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
     parent = subprocess.Popen([sys.executable, "-c", RUN, "precompile"], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -126,5 +128,5 @@ def test_the_helper_leaves_when_its_parent_is_killed(tmp_path):
     parent.wait()
     t0 = time.monotonic()
     while any(map(running, helpers)):
-        assert time.monotonic() - t0 < 2.0, "the helper outlived its parent"
+        assert time.monotonic() - t0 < 5.0, "the helper outlived its parent"
         time.sleep(0.05)

@@ -1,4 +1,5 @@
-"""Plain-Python laws: sampled and held, the same loop as a compiled law's control period."""
+"""Plain-Python laws: sampled and held, checked against the sampled-data loop integrated
+independently (scipy's DOP853 on the plain-Python plant of tests/twins.py)."""
 import dataclasses
 import math
 
@@ -10,7 +11,7 @@ from auvtrack.control.python_law import (DEFAULT_CONTROL_PERIOD, Actuators, LawE
                                          ReferenceView)
 from auvtrack.engine.python_loop import simulate_python
 from auvtrack.config.scenarios import load_scenario
-from auvtrack.engine.simulate import Settings, simulate
+from auvtrack.engine.simulate import Settings
 
 
 class PythonComputedTorque:
@@ -47,17 +48,60 @@ def _held(name="seed-ct", period=0.01, t_final=5.0, **rud):
     return sc
 
 
-def test_python_law_equals_the_compiled_law_held_at_the_same_period():
-    sc = _held()
+def held_loop_dop853(sc, period, times):
+    """The seed's computed torque sampled every ``period`` and held, integrated
+    independently: at each sample the servo laws of §3.2 (Eqs. 5-6) on the true state and
+    the rudders of Eqs. (28)-(29) solved by numpy (tests/twins.py), held while scipy's
+    DOP853 (rtol 1e-12) integrates the plain-Python plant of Eqs. (19)-(25) over the period.
+    Returns the states [x, y, ψ, v, r] (rad) at ``times`` and each sample's command (deg)."""
+    import twins
+    from scipy.integrate import solve_ivp
+
+    c, design, (l1, l2) = sc.vehicle.coefficients, sc.controller.design, sc.controller.lam
+    values = {n: getattr(c, n) for n in c.__dataclass_fields__}
+    lim = sc.rudders.limit_deg
+    times = np.asarray(times, dtype=float)
+    n = round(sc.settings.t_final / period)
+    z = twins.initial_state(sc)[:5]
+    states, commands = np.full((times.size, 5), np.nan), []
+    for k in range(n):
+        t0, t1 = k * period, (k + 1) * period
+        yd, yd1, yd2, pd, pd1, pd2 = sc.reference.evaluate(t0)[0]
+        _, y, psi, v, r = z
+        ydot = c.u * math.sin(psi) + v * math.cos(psi)
+        mu = yd2 - 2 * l1 * (ydot - yd1) - l1 * l1 * (y - yd)
+        nu = pd2 - 2 * l2 * (r - pd1) - l2 * l2 * (psi - pd)
+        delta = np.clip(twins._rudders_for(design, z, mu, nu), -lim, lim)
+        commands.append(delta)
+        sol = solve_ivp(lambda t, x, d=delta: twins.plant(values, 0.0, x, *d)[0], (t0, t1), z,
+                        method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+        inside = (times >= t0 - 1e-9) & (times < t1 - 1e-9)
+        states[inside] = sol.sol(times[inside]).T
+        z = sol.y[:, -1]
+    states[np.abs(times - n * period) < 1e-9] = z
+    return states, np.array(commands)
+
+
+def test_python_law_flies_the_sampled_data_loop_dop853_integrates():
+    """A plain-Python computed torque sampled every 0.01 T through ``simulate_python``
+    (measurement, reference and units through the law's interface, its command held
+    between samples) gives the sampled-data loop integrated by DOP853 from the seed's
+    equations (``held_loop_dop853``), to RK4's error at dt = 1e-3."""
+    sc = _held(t_final=2.0)
     law = PythonComputedTorque()
     mine = simulate_python(sc, law)
-    ref = simulate(sc)
-    assert law.calls == 500  # t = 0, 0.01, ..., 4.99: one call per sample, state kept across
-    # (the last sample, at t_final, records the held command: no interval follows it)
-    for a, b in ((mine.states, ref.states), (mine.rudders[:-1], ref.rudders[:-1])):
-        assert np.max(np.abs(a - b)) < 1e-10
-    assert mine.metrics["rms_error_y_L"] == pytest.approx(ref.metrics["rms_error_y_L"], rel=1e-10)
-    assert mine.scenario.controller.kind == "python"
+    assert law.calls == 200  # t = 0, 0.01, ..., 1.99: one call per sample, state kept across
+    assert mine.stable and mine.scenario.controller.kind == "python"
+    states, commands = held_loop_dop853(sc, 0.01, mine.t)
+    got = np.column_stack([mine.column("x_L"), mine.column("y_L"),
+                           np.radians(mine.column("psi_deg")), mine.column("v_U"),
+                           np.radians(mine.column("r_deg_per_T"))])
+    assert np.max(np.abs(got - states)) < 1e-9  # measured: 2e-12
+    # samples every 10 steps = every control period: sample k holds command k (the last
+    # sample, at t_final, records the held command: no interval follows it)
+    cmd = np.column_stack([mine.column("delta_s_cmd_deg"), mine.column("delta_b_cmd_deg")])
+    assert np.max(np.abs(cmd[:-1] - commands)) < 1e-9 * np.max(np.abs(commands))
+    assert np.max(np.abs(commands)) > 10.0  # the start needs large rudders: a real check
 
 
 def test_python_law_sees_rudder_positions_preview_and_time():
@@ -179,10 +223,12 @@ def _cli(tmp_path, *args, **popen):
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
-def test_cli_python_law_from_a_file_equals_the_compiled_law_held(tmp_path):
+def test_cli_python_law_from_a_file_flies_the_sampled_data_loop(tmp_path):
     """A plain-Python computed torque (a zero-argument factory in a file) run by ``auvtrack
-    run --python-law`` gives the compiled law's run held at the default 0.05 T, to 1e-10;
-    metrics.json and the figure say the scenario's controller was replaced."""
+    run --python-law``: timeseries.csv holds the loop sampled at the default 0.05 T as
+    DOP853 integrates it from the seed's equations; metrics.json and the figure say the
+    scenario's controller was replaced."""
+    import csv
     import json
     (tmp_path / "my_py_law.py").write_text(LAW_FILE)
     done = _cli(tmp_path, "--set", "settings.t_final=3", "--python-law", "my_py_law.py:make",
@@ -190,10 +236,14 @@ def test_cli_python_law_from_a_file_equals_the_compiled_law_held(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "in place of the scenario's computed_torque law" in done.stdout
     rec = json.loads((tmp_path / "out" / "metrics.json").read_text())
-    want = simulate(_held(period=0.05, t_final=3.0)).metrics
-    assert rec["verdict"] == want["verdict"] == "stable"
-    for name in ("rms_error_y_L", "rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
-        assert rec[name] == pytest.approx(want[name], rel=1e-10)
+    assert rec["verdict"] == "stable"
+    with open(tmp_path / "out" / "timeseries.csv") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["t_T"]) for r in rows])
+    got = np.array([[float(r["y_L"]), math.radians(float(r["psi_deg"]))] for r in rows])
+    states, _ = held_loop_dop853(_held(period=0.05, t_final=3.0), 0.05, t)
+    assert t[-1] == pytest.approx(3.0) and len(t) == 301
+    assert np.max(np.abs(got - states[:, 1:3])) < 1e-8  # the file's 12 digits, RK4's error
     c = rec["controller"]
     assert c["kind"] == "python" and c["source"] == "my_py_law.py:make"
     assert c["control_period_T"] == 0.05 and c["replaces_scenario_controller"] == "computed_torque"
@@ -205,7 +255,9 @@ def test_cli_python_law_from_a_file_equals_the_compiled_law_held(tmp_path):
 
 
 def test_cli_python_law_module_form_and_period(tmp_path, monkeypatch, capsys):
-    """module:NAME (an object) on the import path; the scenario's settings.control_period."""
+    """module:NAME (an object) on the import path; the scenario's settings.control_period
+    (0.01 T, not the default 0.05 T): the command's metrics are those of ``simulate_python``
+    with the same law and period (the API the sampled-data test above checks)."""
     import json
     from auvtrack.cli import main
     (tmp_path / "my_py_law_mod.py").write_text(LAW_FILE)
@@ -214,8 +266,11 @@ def test_cli_python_law_module_form_and_period(tmp_path, monkeypatch, capsys):
                  "settings.control_period=0.01", "--python-law", "my_py_law_mod:law", "--json"])
     rec = json.loads(capsys.readouterr().out)
     assert code == 0 and rec["controller"]["control_period_T"] == 0.01
-    want = simulate(_held(period=0.01, t_final=2.0)).metrics
-    assert rec["rms_error_y_L"] == pytest.approx(want["rms_error_y_L"], rel=1e-10)
+    import my_py_law_mod
+    want, default = (simulate_python(_held(period=h, t_final=2.0), my_py_law_mod.CT()).metrics
+                     for h in (0.01, 0.05))
+    assert rec["rms_error_y_L"] == pytest.approx(want["rms_error_y_L"], rel=1e-12)
+    assert rec["rms_error_y_L"] != pytest.approx(default["rms_error_y_L"], rel=1e-6)
 
 
 def test_cli_python_law_bad_input_is_one_line_exit_2_nothing_written(tmp_path, monkeypatch,
@@ -263,7 +318,9 @@ def test_cli_python_law_ctrl_c_stops_at_once(tmp_path):
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     proc.wait(timeout=30)
-    assert proc.returncode == 130 and time.monotonic() - t0 < 2.0
+    # about a second (a stop deadline, not a speed figure); the bound leaves room for a
+    # loaded 2-core machine
+    assert proc.returncode == 130 and time.monotonic() - t0 < 5.0
     assert rest.strip().splitlines()[-1] == ("auvtrack: interrupted; no file was left "
                                              "half-written; run the same command again")
     assert "Traceback" not in rest

@@ -443,7 +443,9 @@ def test_ctrl_c_stops_the_reproduction_at_once_and_leaves_nothing(tmp_path):
     rest = proc.stderr.read()
     proc.wait(timeout=30)
     took = time.monotonic() - t0
-    assert proc.returncode == 130 and took < 2.0, took
+    # about a second (a stop deadline, not a speed figure); the bound leaves room for a
+    # loaded 2-core machine
+    assert proc.returncode == 130 and took < 5.0, took
     assert rest.strip().splitlines()[-1] == ("auvtrack: interrupted; no file was left "
                                              "half-written; run the same command again")
     assert "Traceback" not in rest

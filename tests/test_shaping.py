@@ -76,13 +76,32 @@ def test_time_scale_is_one_below_omega_sat_and_none_below_the_minimum(omega_sat)
     assert SteadyState().max_rudder_deg(0.05, C) > 5.0       # slow sines need ~9°: infeasible
 
 
-def test_numpy_evaluation_matches_the_compiled_kernels():
+def test_numpy_evaluation_is_the_reference_and_its_derivatives():
+    """``evaluate_packed`` (numpy, what shaping, feasibility and the NMPC preview read)
+    against mathematics: Table 2's sines in closed form, the waypoints passed through,
+    and every first and second derivative the central difference of the row above it, on
+    sines, waypoints and a joined, time-scaled reference (C² through its join). The
+    compiled kernels the simulator flies give the same rows (one reference for all)."""
     t = np.linspace(-1.0, 25.0, 2601)
-    for ref in (table2_reference(1.3), WAYPOINTS,
-                ShapedReference(base=WAYPOINTS, time_scale=1.7, join_T=3.0,
-                                join_y=(0.4, -0.2), join_psi=(0.5, 0.1))):
+    joined = ShapedReference(base=WAYPOINTS, time_scale=1.7, join_T=3.0, join_y=(0.4, -0.2),
+                             join_psi=(0.5, 0.1))
+    w = 1.3
+    q = shaping.evaluate_packed(table2_reference(w).pack(), t)
+    closed = [2 * np.sin(w * t), 2 * w * np.cos(w * t), -2 * w * w * np.sin(w * t),
+              np.cos(w * t), -w * np.sin(w * t), -w * w * np.cos(w * t)]
+    np.testing.assert_allclose(q, closed, rtol=0, atol=1e-12)
+    at_points = shaping.evaluate_packed(WAYPOINTS.pack(), np.array(WAYPOINTS.t))
+    np.testing.assert_allclose(at_points[0], WAYPOINTS.y, atol=1e-12)
+    np.testing.assert_allclose(np.degrees(at_points[3]), WAYPOINTS.psi_deg, atol=1e-10)
+    h, run = 1e-5, t[t > 0.0]  # a run's times (before 0 a join is not defined)
+    for ref in (table2_reference(w), WAYPOINTS, joined):
+        f, fp, fm = (shaping.evaluate_packed(ref.pack(), run + d) for d in (0.0, h, -h))
+        for ch in (0, 3):
+            np.testing.assert_allclose(f[ch + 1], (fp[ch] - fm[ch]) / (2 * h), atol=1e-7)
+            np.testing.assert_allclose(f[ch + 2], (fp[ch + 1] - fm[ch + 1]) / (2 * h), atol=1e-5)
         np.testing.assert_allclose(shaping.evaluate_packed(ref.pack(), t), ref.evaluate(t).T,
                                    rtol=0, atol=1e-12)
+    assert np.ptp(shaping.evaluate_packed(joined.pack(), t)[2]) > 0.1  # a real curvature
 
 
 @pytest.mark.parametrize("base", [SumOfSines.seed(2.0, 1.0, 2.0, "cos"), WAYPOINTS])

@@ -15,7 +15,7 @@ from auvtrack.model.vehicle import (COEFFICIENT_NAMES, RUDDER_DERIVATIVES, Vehic
 
 
 def test_library_holds_the_three_vehicles_with_sources():
-    assert library_names() == ["nps-auv-ii", "seed", "seed-physical"]
+    assert library_names() == ["nps-auv-ii", "nps-auv-ii-1994", "seed", "seed-physical"]
     for name in library_names():
         v = load_vehicle(name)
         assert v.name == name and len(v.source) > 80 and v.description
@@ -34,7 +34,7 @@ def test_seed_physical_is_the_seed_per_radian():
 
 
 def test_nps_auv_ii_numbers_are_those_of_npsauv_m():
-    v = load_vehicle("nps-auv-ii")
+    v = load_vehicle("nps-auv-ii-1994")
     c = v.coefficients
     r3 = 0.5 * 1000 * 5.3 ** 3  # npsauv.m: rho = 1000, m = 5454.54 kg
     assert c.m == pytest.approx(5454.54 / r3, rel=1e-12)

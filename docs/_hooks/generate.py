@@ -19,6 +19,7 @@ import ast
 import dataclasses
 import inspect
 import math
+import os
 import re
 import sys
 import textwrap
@@ -81,14 +82,21 @@ def public_api() -> list[tuple[str, list[tuple[str, str]]]]:
 
 
 def api_index() -> str:
+    import importlib
+
     lines = ["Everything below is importable from the package itself, e.g. "
              "`from auvtrack import simulate, load_scenario`; each name is loaded on first "
-             "use. The module it lives in is given with it.", ""]
+             "use. Each links to its documentation in the module it lives in.", ""]
     for group, names in public_api():
-        lines += [f"## {group.capitalize()}", ""]
+        lines += [f"## {group.capitalize()}", "", "| name | module | what it is |",
+                  "| --- | --- | --- |"]
         for name, module in names:
-            lines += [f"::: {module}.{name}", "    options:", "      show_root_heading: true",
-                      "      show_root_full_path: true", "      heading_level: 3", ""]
+            obj = getattr(importlib.import_module(module), name)
+            summary = (inspect.getdoc(obj) or "").split("\n\n")[0].replace("\n", " ")
+            summary = re.sub(r":(?:func|class|data|meth|mod|attr):", "", summary)
+            lines.append(f"| [`{name}`][{module}.{name}] | `{module}` | "
+                         f"{summary.replace('|', chr(92) + '|')} |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -117,27 +125,29 @@ def _argument_rows(parser) -> list[str]:
             value = " \\| ".join(f"`{c}`" for c in action.choices)
         elif action.nargs == 0:
             value = "(a flag)"
-        else:
-            value = f"`{action.metavar or action.dest.upper()}`".replace("|", "\\|")
+        else:  # as HTML: a | in a code span of a table cell would show its escape
+            value = f"<code>{action.metavar or action.dest.upper()}</code>".replace("|", "&#124;")
         if isinstance(action, argparse._AppendAction):
             value += " (repeatable)"
         if action.required:
             default = "required"
-        elif action.option_strings and action.default not in (None, False, argparse.SUPPRESS):
+        elif action.option_strings and action.default not in (None, False, [], argparse.SUPPRESS):
             default = f"`{action.default}`"
         else:
             default = "" if action.option_strings else "required"
         rows.append(f"| {name} | {value} | {default} | {_help(parser, action)} |")
-    return rows
+    return rows if len(rows) > 2 else ["No options but `-h`, `--help`."]
 
 
 def _usage(parser) -> str:
-    return " ".join(parser.format_usage().split())[len("usage: "):]
+    """The usage lines as argparse wraps them (80 columns)."""
+    return parser.format_usage().rstrip()
 
 
 def cli_markdown() -> str:
     from auvtrack.cli import COMMANDS, make_parser
 
+    os.environ["COLUMNS"] = "76"  # argparse wraps usage lines to the terminal's width
     parser = make_parser()
     sub = _subcommands(parser)
     lines = ["```text", _usage(parser), "```", "",
@@ -475,9 +485,23 @@ def spec_schema() -> str:
 
 
 def schema_rules() -> str:
-    import auvtrack.schema as schema
+    """The checks ``auvtrack.schema.convert`` applies to every value, with its bounds."""
+    from auvtrack.schema import INT64_MAX, MAX_MAGNITUDE
 
-    return inspect.getdoc(schema).split("\n\n", 1)[1]
+    return "\n".join([
+        "- an unknown key is refused, and the message lists the allowed ones;",
+        "- a value must have the key's type: a number (an integer is taken as one), an "
+        "integer, `true`/`false`, a string (a `kind` too), a list or a table;",
+        f"- a number must be finite and within ±{MAX_MAGNITUDE:g} (`inf` only where the "
+        f"table below allows it), an integer within 64 bits (±{INT64_MAX});",
+        "- a single number given for a list of N numbers stands for every entry "
+        "(`lambda = 5` is `lambda = [5, 5]`);",
+        "- the checks in the column \"allowed\", and the checks across keys under each table.",
+        "",
+        "An error is one line naming the file, the table and the key, e.g. "
+        "`my.toml: controller: unknown key 'lamda' (allowed: boundary_layer, design, k, lambda, "
+        "switching)`, and `auvtrack` "
+        "exits with status 2 before it has run or written anything."])
 
 
 # --- output formats -------------------------------------------------------------------
@@ -523,7 +547,18 @@ def campaign_signals() -> str:
     return "\n".join(lines)
 
 
-GENERATORS = {"cli": cli_markdown, "scenario-schema": scenario_schema,
+def law_layouts() -> str:
+    from auvtrack.control.laws import MEASUREMENT, REFERENCE
+
+    lines = ["| index | `meas` (`MEASUREMENT`) | `ref` (`REFERENCE`) |", "| --- | --- | --- |"]
+    for i in range(max(len(MEASUREMENT), len(REFERENCE))):
+        m = f"`{MEASUREMENT[i]}`" if i < len(MEASUREMENT) else ""
+        r = f"`{REFERENCE[i]}`" if i < len(REFERENCE) else ""
+        lines.append(f"| {i} | {m} | {r} |")
+    return "\n".join(lines)
+
+
+GENERATORS = {"law-layouts": law_layouts, "cli": cli_markdown, "scenario-schema": scenario_schema,
               "vehicle-schema": vehicle_schema, "spec-schema": spec_schema,
               "schema-rules": schema_rules, "run-columns": run_columns,
               "metrics": metric_list, "campaign-signals": campaign_signals,

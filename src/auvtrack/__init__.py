@@ -51,6 +51,8 @@ _API = {
     "CampaignSpec": "auvtrack.config.spec",
     "load_spec": "auvtrack.config.spec",
     "run_campaign": "auvtrack.campaign.run",
+    # identification from trial logs
+    "identify_vehicle": "auvtrack.identify.fit",
 }
 
 __all__ = ["__version__", *_API]

@@ -113,6 +113,10 @@ def sweep(base: Scenario, axes: list[Axis], workers: int | None = None,
     scenarios = grid_scenarios(base, axes)
     metrics, status = [], []
     thread_count(workers)
+    if progress is False and stream is None:  # --no-progress: no bar and no line at all
+        import io
+
+        stream = io.StringIO()
     with Progress(len(scenarios), "sweep", unit="runs", stream=stream, live=progress) as bar:
         for s in range(0, len(scenarios), block):
             batch = simulate_batch(scenarios[s:s + block], workers=workers)
@@ -130,6 +134,20 @@ def sweep(base: Scenario, axes: list[Axis], workers: int | None = None,
     coords = {a.key: a.values for a in axes}
     return xr.Dataset(data, coords=coords, attrs={
         "scenario": base.name, "axes": " ".join(dims), "metrics": " ".join(METRIC_NAMES)})
+
+
+def netcdf_bytes(ds: xr.Dataset) -> bytes:
+    """The NetCDF file of ``ds`` as bytes (written to a temporary file by the store's
+    engine, read back), for a result set swapped in whole."""
+    import tempfile
+    from pathlib import Path
+
+    from auvtrack.campaign.store import ENGINE
+
+    with tempfile.TemporaryDirectory(prefix="auvtrack-sweep-") as folder:
+        path = Path(folder) / "sweep.nc"
+        ds.to_netcdf(path, engine=ENGINE)
+        return path.read_bytes()
 
 
 def sweep_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:

@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import errno
 import os
+import re
+import sys
 import threading
 import warnings
 
-from auvtrack.cli import campaign, common, feasibility, library, maneuver, nmpc, reproduce, run
+from auvtrack.cli import (campaign, common, feasibility, identify, library, maneuver, nmpc,
+                          reproduce, run)
 from auvtrack.cli.common import (_CREATED, EXIT_DISK_FULL, EXIT_INTERRUPTED, EXIT_USAGE, Parser,
                                  UsageError, _interrupted, print_error)
 from auvtrack.engine import interrupt
@@ -38,11 +41,16 @@ COMMANDS = {
                     "rudder demand of a scenario's reference and start against the rudder limit"),
     "nmpc": (nmpc.add_arguments, nmpc.run,
              "run the constrained NMPC baseline (needs the nmpc extra)"),
+    "identify": (identify.add_arguments, identify.run,
+                 "identify a vehicle's derivatives from trial logs, with their uncertainty"),
 }
 
 
 def make_parser() -> Parser:
     parser = Parser(prog="auvtrack", description=__doc__.splitlines()[0].replace("``", ""))
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error in a compiled law (numba's typing), print numba's "
+                             "full message after the one line")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name, (add_arguments, _, help_text) in COMMANDS.items():
         add_arguments(sub.add_parser(name, help=help_text, description=help_text))
@@ -58,9 +66,16 @@ def main(argv=None) -> int:
         warnings.showwarning = shown.show
         try:
             args = make_parser().parse_args(argv)
-            code = _in_worker(COMMANDS[args.command][1], args)
+            with common.json_stdout(getattr(args, "json", False)):
+                code = _in_worker(COMMANDS[args.command][1], args)
             shown.flush()
             return code
+        except _CompileError as e:
+            io.remove_created(_CREATED)
+            print_error(e)
+            if e.detail:
+                print(e.detail, file=sys.stderr, flush=True)
+            return EXIT_USAGE
         except (UsageError, ConfigError) as e:
             io.remove_created(_CREATED)
             print_error(e)
@@ -94,6 +109,43 @@ class _Abandoned(Exception):
     pass
 
 
+class _CompileError(Exception):
+    """numba could not compile a law's kernel: one line, numba's message behind --debug."""
+
+    def __init__(self, line: str, detail: str = ""):
+        super().__init__(line)
+        self.detail = detail
+
+
+def _numba_failure(error: BaseException, debug: bool) -> _CompileError | None:
+    """One line for numba's (many-line) error on a kernel it cannot compile: the user's
+    function and line it points at and the first line saying why; None if not numba's."""
+    numba_errors = sys.modules.get("numba.core.errors")
+    if numba_errors is None or not isinstance(error, numba_errors.NumbaError):
+        return None
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(error))
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    where = next((f"{path}:{line}" for path, line in
+                  re.findall(r"^During: .* at (.+?) \((\d+)\)$", text, re.M)
+                  if not os.path.abspath(path).startswith(package + os.sep)), None)
+    function = next((name for name in re.findall(r"<function (\w+) at 0x", text)
+                     if name not in _ENGINE_FUNCTIONS), None)
+    why = next((ln.strip() for ln in text.splitlines() if ln.strip() and not
+                ln.startswith(("Failed in", "During:", "File "))), type(error).__name__)
+    signature = re.search(r"^ *>>> (.+)$", text, re.M)
+    if signature:
+        why = f"{why.rstrip(':')}: {signature.group(1).strip()}"
+    law = f"kernel {function}" if function else "a compiled kernel"
+    at = f" at {where}" if where else ""
+    hint = "" if debug else " (auvtrack --debug shows numba's full message)"
+    return _CompileError(f"numba cannot compile the law's {law}{at}: {why}{hint}",
+                         text if debug else "")
+
+
+# the compiled loop's own functions, which numba's message names around the user's kernel
+_ENGINE_FUNCTIONS = {"_steps", "_advance", "closed_loop_rhs", "_run", "_stage", "_loop"}
+
+
 def _in_worker(command, args):
     """``command(args)`` in a worker thread, the main thread waiting so that Ctrl-C is
     received at once (see :mod:`auvtrack.engine.interrupt`). The wait is on an event, not on
@@ -120,6 +172,14 @@ def _in_worker(command, args):
     finally:
         interrupt.clear()
     if "error" in box:
-        raise box["error"]
+        error = box["error"]
+        if isinstance(error, SystemExit):  # user code (a law, its module) called sys.exit
+            raise UsageError(f"user code (a law or its module) called sys.exit({error.code!r})"
+                             " during the command; a law reports an error by raising one"
+                             ) from None
+        compile_error = _numba_failure(error, getattr(args, "debug", False))
+        if compile_error is not None:
+            raise compile_error from None
+        raise error
     return box["code"]
 

@@ -138,7 +138,8 @@ def sweep(args) -> int:
     from auvtrack.campaign import si
     from auvtrack.plotting.campaign import sweep_figure
     from auvtrack.config.spec import METRIC_NAMES
-    from auvtrack.campaign.store import DiskFull, disk_full_is_one_line, uninterrupted, write_netcdf
+    from auvtrack.campaign.store import DiskFull, disk_full_is_one_line, uninterrupted
+    from auvtrack.campaign.sweep import netcdf_bytes
     from auvtrack.campaign.sweep import parse_axis, sweep, sweep_columns
 
     base = load_scenario(args.scenario, args.set)
@@ -167,9 +168,10 @@ def sweep(args) -> int:
     title = f"{base.name}: {metric} (grey, x: not stable)"
     try:
         with disk_full_is_one_line(out), uninterrupted():
-            write_netcdf(out / "sweep.nc", ds)
-            io.atomic_write_text(out / "sweep.csv", io.csv_text(sweep_columns(ds)))
-            io.atomic_write_bytes(out / "heatmap.png", sweep_figure(ds, metric, title))
+            files = {"sweep.nc": netcdf_bytes(ds),
+                     "sweep.csv": io.csv_text(sweep_columns(ds)).encode(),
+                     "heatmap.png": sweep_figure(ds, metric, title)}
+            io.replace_result_set(out, files)  # the three swapped in at once
     except DiskFull:
         io.remove_created(cli._CREATED)
         cli.print_error(f"the disk is full at {out}: the sweep's files were not all written "

@@ -34,6 +34,31 @@ def print_error(message) -> None:
     print(f"auvtrack: error: {one_line(message)}", file=sys.stderr, flush=True)
 
 
+_STDOUT: list = [None]  # the real stdout while a --json command sends other prints to stderr
+
+
+def stdout():
+    """Where a command writes its own output: sys.stdout, or under ``--json`` the real
+    stdout, kept for the JSON while the prints of user code (a law, its module) go to
+    stderr."""
+    return _STDOUT[0] or sys.stdout
+
+
+@contextlib.contextmanager
+def json_stdout(enabled: bool):
+    """While a ``--json`` command runs: ``print`` goes to stderr, :func:`stdout` is the
+    real stdout, which then holds the JSON alone."""
+    if not enabled:
+        yield
+        return
+    _STDOUT[0] = sys.stdout
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        _STDOUT[0] = None
+
+
 class _Warnings:
     """``warnings.showwarning`` while a command runs: each distinct message once, held
     back until the inputs are known good."""
@@ -109,6 +134,12 @@ def output_dir(path: Path | None, option: str = "--out", owned=None,
     except ValueError as e:
         raise UsageError(str(e)) from None
     if owned is not None:
+        _not_the_working_folder(path, option)
+        try:
+            io.recover_result_set(path)  # what a killed previous command left beside it
+        except OSError as e:
+            raise UsageError(f"{option} {path}: cannot tidy the previous results "
+                             f"({e.strerror or e})") from None
         foreign = io.foreign_entries(path, owned)
         if foreign:
             raise UsageError(f"{option} {path}: not empty and holds {foreign[0]!r}, which is "
@@ -119,6 +150,49 @@ def output_dir(path: Path | None, option: str = "--out", owned=None,
     except ValueError as e:
         raise UsageError(str(e)) from None
     return path
+
+
+def _not_the_working_folder(path: Path, option: str) -> None:
+    """A result folder is replaced whole: it cannot be the current directory (``--out .``,
+    or ``--out ""``, which the shell passes as the same) or hold it."""
+    import os
+
+    try:
+        here, there = Path.cwd().resolve(), Path(os.path.abspath(path))
+    except OSError:
+        return
+    if there == here or there in here.parents:
+        raise UsageError(f"{option} {str(path) or chr(34) * 2}: is the current directory or "
+                         "holds it; a result folder is replaced whole: give a folder name")
+
+
+def outputs_apart(folder: Path | None, files: dict[str, Path | None],
+                  folder_option: str = "--out") -> None:
+    """One line unless the output ``folder`` (replaced whole) and the output ``files``
+    (option: path) are apart: no file is the folder or inside it, none is an existing
+    directory, no two files are the same, and the folder is not under a file."""
+    import os
+
+    def real(p):
+        return Path(os.path.realpath(p))
+
+    seen = {}
+    for option, file in files.items():
+        if file is None:
+            continue
+        if file.is_dir():
+            raise UsageError(f"{option} {file}: is a directory; give a file name")
+        f = real(file)
+        if f in seen:
+            raise UsageError(f"{option} {file}: is also {seen[f]}'s file")
+        seen[f] = option
+        if folder is not None:
+            d = real(folder)
+            if f == d or d in f.parents:
+                raise UsageError(f"{option} {file}: is {folder_option} {folder} or inside it, "
+                                 f"a folder replaced whole by the results; write it elsewhere")
+            if f in d.parents:
+                raise UsageError(f"{folder_option} {folder}: is inside {option} {file}, a file")
 
 
 @contextlib.contextmanager

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
-from auvtrack.cli.common import UsageError, output_dir
+from auvtrack.cli.common import UsageError, output_dir, stdout
 
 
 def add_arguments(p) -> None:
@@ -65,7 +64,7 @@ def run(args) -> int:
     if out is not None:
         write_files(out, f, summary)
     if args.json:
-        sys.stdout.write(io.to_json(summary))
+        stdout().write(io.to_json(summary))
         return 0
     s = summary
     print(f"{scenario.name}: rudder limit {s['rudder_limit_deg']:g} deg "

@@ -1,10 +1,9 @@
 """``auvtrack nmpc --scenario baseline-nmpc|FILE [--json] [--out DIR]``: one NMPC run."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from auvtrack.cli.common import notice_if_slow, output_dir
+from auvtrack.cli.common import notice_if_slow, output_dir, stdout
 
 RESULT_FILES = ("timeseries.csv", "metrics.json", "figure.png")
 
@@ -42,7 +41,7 @@ def run(args) -> int:
             "metrics.json": io.to_json(rec).encode(),
             "figure.png": run_figure(result, title=f"{scenario.name} (NMPC): {result.verdict}")})
     if args.json:
-        sys.stdout.write(io.to_json(rec))
+        stdout().write(io.to_json(rec))
         return 0
     m = rec
     print(f"{scenario.name}: {m['verdict']} ({m['reason']})")

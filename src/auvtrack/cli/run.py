@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import math
-import sys
+import os
 from pathlib import Path
 
-from auvtrack.cli.common import UsageError, inputs_checked, notice_if_slow, output_dir, run_progress
+from auvtrack.cli.common import (UsageError, inputs_checked, notice_if_slow, output_dir,
+                                 outputs_apart, run_progress, stdout)
 
 
 def add_arguments(p):
@@ -81,6 +82,7 @@ def run(args) -> int:
 
     scenario = load_scenario(args.scenario, args.set)
     python_law = _python_law(args.python_law, scenario) if args.python_law else None
+    outputs_apart(args.out, {"--animate": args.animate})  # before any folder is made
     out = output_dir(args.out, owned=RUN_FILES.__contains__)
     if args.animate is not None:
         from auvtrack.plotting.run import animation_format
@@ -99,19 +101,22 @@ def run(args) -> int:
         else:
             result = _run_python_law(scenario, python_law, progress)
     units = args.units or scenario.settings.units
-    replaced = write_run_files(out, result, units) if out is not None else False
-    if args.animate is not None:
-        from auvtrack.plotting.run import animate
-
-        try:
-            with notice_if_slow(f"drawing the animation into {args.animate}"):
-                frames = animate(result, args.animate)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
+    # the animation is drawn (into a staging file) before any result is written: a run that
+    # cannot be animated writes nothing
+    staged = _stage_animation(result, args.animate) if args.animate is not None else None
+    try:
+        replaced = write_run_files(out, result, units) if out is not None else False
+        if staged is not None:
+            frames, part = staged
+            os.replace(part, args.animate)
+            staged = None
+    finally:
+        if staged is not None:
+            Path(staged[1]).unlink(missing_ok=True)
     m = result.metrics
     sat = m["saturated_fraction"]
     if args.json:
-        sys.stdout.write(io.to_json(run_record(result, units)))
+        stdout().write(io.to_json(run_record(result, units)))
         return 0
     ey, eym, ly = "rms_error_y_L", "max_error_y_L", "L"
     if units == "si":
@@ -133,6 +138,32 @@ def run(args) -> int:
     if args.animate is not None:
         print(f"  wrote {args.animate} ({frames} frames)")
     return 0
+
+
+def _stage_animation(result, path: Path) -> tuple[int, Path]:
+    """(frames, staging file) of the run's animation, drawn beside ``path`` under a
+    temporary name (renamed over ``path`` once the run's files are written)."""
+    import tempfile
+
+    from auvtrack.plotting.run import animate
+
+    if len(result.t) == 0:
+        m = result.metrics
+        raise UsageError(f"--animate {path}: the run ended before its first saved sample "
+                         f"({m['verdict']}: {m['reason']}); nothing to animate, nothing was "
+                         "written")
+    fd, part = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{path.suffix}",
+                                dir=path.parent if str(path.parent) else ".")
+    os.close(fd)
+    try:
+        with notice_if_slow(f"drawing the animation into {path}"):
+            frames = animate(result, Path(part))
+    except BaseException as e:
+        Path(part).unlink(missing_ok=True)
+        if isinstance(e, ValueError):
+            raise UsageError(str(e)) from None
+        raise
+    return frames, Path(part)
 
 
 def _python_law(target: str, scenario):

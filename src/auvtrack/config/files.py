@@ -142,13 +142,79 @@ def foreign_entries(folder: Path, owned) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if not (p.is_file() and owned(p.name)))
 
 
+_RENAME_EXCHANGE = 2  # renameat2's flag (Linux >= 3.15): swap two paths in one step
+_AT_FDCWD = -100
+
+
+def _renameat2():
+    """libc's renameat2, or None where the system has none."""
+    try:
+        import ctypes
+        import ctypes.util
+
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError, ImportError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_EXCHANGE = [None, False]  # (renameat2, looked up)
+
+
+def exchange(a: Path, b: Path) -> bool:
+    """Swap the two existing paths ``a`` and ``b`` atomically (renameat2 with
+    RENAME_EXCHANGE); False, with nothing changed, where the system or file system cannot."""
+    import ctypes
+
+    if not _EXCHANGE[1]:
+        _EXCHANGE[:] = [_renameat2(), True]
+    fn = _EXCHANGE[0]
+    if fn is None:
+        return False
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def recover_result_set(folder: Path) -> None:
+    """Finish what a killed :func:`replace_result_set` left beside ``folder``: a previous
+    set moved aside (``.NAME.*.old/NAME``) is put back if ``folder`` is missing (the new
+    set never arrived: roll back), else removed; staging folders (``.NAME.*.part``) are
+    removed."""
+    folder = Path(folder).absolute()
+    parent = folder.parent
+    if not parent.is_dir():
+        return
+    prefix = f".{folder.name}."
+    for p in sorted(parent.iterdir()):
+        if not (p.name.startswith(prefix) and p.is_dir() and not p.is_symlink()):
+            continue
+        rest = p.name[len(prefix):]
+        if rest.endswith(".old") and "." not in rest[:-4]:
+            kept = p / folder.name
+            if kept.is_dir() and not folder.exists():
+                os.rename(kept, folder)
+            shutil.rmtree(p, ignore_errors=True)
+        elif rest.endswith(".part") and "." not in rest[:-5]:
+            shutil.rmtree(p, ignore_errors=True)
+
+
 def replace_result_set(folder: Path, files: dict[str, bytes]) -> bool:
     """Make ``files`` the whole content of ``folder``: written and fsynced in a staging
-    folder beside it, then swapped in by renames, so that ``folder`` never holds a mix of
-    two result sets and an interruption leaves the old set or the new one. Returns whether
-    a previous, non-empty set was replaced."""
+    folder beside it, then swapped in at once (renameat2's RENAME_EXCHANGE where the system
+    has it, else two renames that :func:`recover_result_set` completes or rolls back at the
+    next start), so that ``folder`` never holds a mix of two result sets and an
+    interruption leaves the old set or the new one. Returns whether a previous, non-empty
+    set was replaced."""
     folder = Path(folder).absolute()
     folder.parent.mkdir(parents=True, exist_ok=True)
+    recover_result_set(folder)
     stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".part", dir=folder.parent))
     old = None
     try:
@@ -161,6 +227,10 @@ def replace_result_set(folder: Path, files: dict[str, bytes]) -> bool:
         os.chmod(stage, DIR_MODE)
         _fsync_dir(stage)
         replaced = folder.is_dir() and any(folder.iterdir())
+        if folder.is_dir() and exchange(stage, folder):  # one step: old set now at stage
+            _fsync_dir(folder.parent)
+            shutil.rmtree(stage, ignore_errors=True)
+            return replaced
         if replaced:
             old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old",
                                         dir=folder.parent))

@@ -204,6 +204,8 @@ def from_mapping(data: dict, label: str) -> Scenario:
             if not isinstance(data[key], dict):
                 raise ConfigError(f"{label}: {key} must be a table")
             kwargs[key] = build(cls, data[key], f"{label}: {key}")
+    if "rudders" not in kwargs:  # the vehicle file's [actuators], else the default rudders
+        kwargs["rudders"] = vehicle.default_rudders()
     for key, cls in LISTS.items():
         if key in data:
             items = data[key]

@@ -20,6 +20,12 @@
     u = { dist = "uniform", low = 0.8, high = 1.2 }
     disturbance.channel = { dist = "choice", values = ["bow", "stern", "both"] }
 
+    [uncertain.identified]          # correlated: a multivariate normal (NAME: a label)
+    dist = "mvnormal"
+    keys = ["coefficients.N_r", "coefficients.N_delta_s"]
+    mean = [-0.0042, -0.0033]       # optional: the base values
+    cov = [[1e-8, 5e-9], [5e-9, 4e-8]]
+
 Keys of [uncertain] are scenario paths (see ``paths``); two keys may not set the same
 value (``u`` and ``vehicle.coefficients.u``), except that a key overrides its group. A
 choice's values are checked against the quantity's type when the spec is read. The
@@ -128,7 +134,14 @@ class CampaignSpec:
         """Each input's values for the given run indices (choice: the value's index)."""
         runs = np.asarray(runs, dtype=np.int64)
         table = distributions.uniform_table(self.seed, [u.key for u in self.uncertain], runs)
-        return {u.key: u.dist.sample(row) for u, row in zip(self.uncertain, table)}
+        rows = {u.key: row for u, row in zip(self.uncertain, table)}
+        joint: dict[str, np.ndarray] = {}  # the quantities of multivariate normals, together
+        for u in self.uncertain:
+            if isinstance(u.dist, distributions.Component) and u.key not in joint:
+                keys = u.dist.joint.keys
+                joint.update(zip(keys, u.dist.joint.sample(np.array([rows[k] for k in keys]))))
+        return {u.key: joint[u.key] if u.key in joint else u.dist.sample(rows[u.key])
+                for u in self.uncertain}
 
     def scenario(self, run: int, values: dict[str, Any]) -> Scenario:
         """The base scenario with run ``run``'s drawn inputs."""
@@ -214,7 +227,22 @@ def _uncertain(table, base: Scenario, label: str) -> tuple[Uncertain, ...]:
     if not isinstance(table, dict):
         raise ConfigError(f"{label}: [uncertain] must be a table of distributions")
     flat = _flatten(table)
-    explicit = {paths.canonical(k) for k in flat if k not in GROUPS}
+    joints = {k: v for k, v in flat.items()
+              if isinstance(v, dict) and isinstance(v.get("dist"), str)
+              and v["dist"] in distributions.JOINT}
+    flat = {k: v for k, v in flat.items() if k not in joints}
+    components: dict[str, str] = {}  # quantity of a joint distribution: the joint's name
+    for name, joint in joints.items():
+        where = f"{label}: [uncertain.{name}]"
+        for key in distributions.joint_keys(joint, where):
+            if key in GROUPS:
+                raise ConfigError(f"{where}: keys: {key} is a group; name its quantities one "
+                                  "by one")
+            if key in components or key in flat:
+                other = f"[uncertain.{components[key]}]" if key in components else "[uncertain]"
+                raise ConfigError(f"{where}: {key} is drawn twice (also in {other})")
+            components[key] = name
+    explicit = {paths.canonical(k) for k in [*flat, *components] if k not in GROUPS}
     expanded: dict[str, Any] = {}
     for key, dist in flat.items():  # groups first: an explicit key overrides its group
         for k in GROUPS.get(key, ()):
@@ -224,22 +252,42 @@ def _uncertain(table, base: Scenario, label: str) -> tuple[Uncertain, ...]:
     out: list[Uncertain] = []
     for key, table in sorted(expanded.items()):  # one order, however the spec is written
         where = f"{label}: [uncertain] {key}"
-        full = paths.canonical(key)
-        if any(full == f or full.startswith(f + ".") for f in FORBIDDEN):
-            raise ConfigError(f"{where}: cannot be uncertain (it is not a physical quantity)")
-        if full.startswith("disturbances.") and not base.disturbances:
-            raise ConfigError(f"{where}: the base scenario has no disturbance to vary (give "
-                              "it one, e.g. scenario = \"seed-ct-dist10\")")
-        targets = paths.targets(base, key, where)
-        for other in out:
-            both = paths.overlap(other.paths, targets)
-            if both:
-                raise ConfigError(f"{label}: [uncertain] {other.key} and {key} both set {both}")
+        targets = _targets(base, key, where, [(u.key, u.paths) for u in out], label)
         base_value = paths.get_value(base, targets[0], where)
         dist = distributions.parse(table, base_value, where)
         _check_values(base, targets, dist, where)
         out.append(Uncertain(key, targets, dist))
-    return tuple(out)
+    for name, joint in sorted(joints.items()):
+        where = f"{label}: [uncertain.{name}]"
+        keys = distributions.joint_keys(joint, where)
+        targets: list[tuple[str, ...]] = []
+        for key in keys:
+            taken = [(u.key, u.paths) for u in out] + list(zip(keys, targets))
+            targets.append(_targets(base, key, f"{where}: {key}", taken, label))
+        dist = distributions.parse_joint(
+            joint, [paths.get_value(base, t[0], where) for t in targets], where)
+        for i, (key, t) in enumerate(zip(keys, targets)):
+            component = distributions.Component(dist, i)
+            _check_values(base, t, component, f"{where}: {key}")
+            out.append(Uncertain(key, t, component))
+    return tuple(sorted(out, key=lambda u: u.key))
+
+
+def _targets(base: Scenario, key: str, where: str, taken: list, label: str) -> tuple[str, ...]:
+    """The scenario paths an uncertain key sets, checked against those of the keys before
+    it (``taken``: (key, paths) pairs)."""
+    full = paths.canonical(key)
+    if any(full == f or full.startswith(f + ".") for f in FORBIDDEN):
+        raise ConfigError(f"{where}: cannot be uncertain (it is not a physical quantity)")
+    if full.startswith("disturbances.") and not base.disturbances:
+        raise ConfigError(f"{where}: the base scenario has no disturbance to vary (give "
+                          "it one, e.g. scenario = \"seed-ct-dist10\")")
+    targets = paths.targets(base, key, where)
+    for other, other_paths in taken:
+        both = paths.overlap(other_paths, targets)
+        if both:
+            raise ConfigError(f"{label}: [uncertain] {other} and {key} both set {both}")
+    return targets
 
 
 def _check_values(base: Scenario, targets: tuple[str, ...], dist, where: str) -> None:
@@ -247,6 +295,8 @@ def _check_values(base: Scenario, targets: tuple[str, ...], dist, where: str) ->
     the quantity: refused when the spec is read, not when some run draws it."""
     if isinstance(dist, distributions.Choice):
         values = [(v, f"{where}: values[{i}]") for i, v in enumerate(dist.values)]
+    elif isinstance(dist, distributions.Component):
+        values = [(dist.mean, f"{where}: mean")]
     else:
         values = [(float(dist.sample(np.array([0.5]))[0]), f"{where}: drawn value")]
     for value, here in values:

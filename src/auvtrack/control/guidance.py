@@ -30,6 +30,7 @@ from auvtrack.core import guidance as core
 from auvtrack.model.references import Reference, _empty_spline
 
 MAX_WAYPOINTS = 10_000
+MAX_DRAWN_POINTS = 200_000  # points of a path's drawn polyline, however long the path
 TURN_RUDDER_FRACTION = 2.0 / 3.0  # a fillet's steady turn may use this share of the rudder limit
 ANGLE_TOL = 1e-9  # rad: corners flatter than this are no corners
 REVERSAL_TOL_DEG = 1.0  # a corner within this of 180° cannot be filleted
@@ -175,7 +176,10 @@ class Path(Reference):
         check(bool(np.all(np.isfinite(pts))), "waypoints must be finite numbers")
         check(len(pts) >= 2, "a path needs at least two waypoints")
         for i in range(len(pts) - 1):
-            check(np.hypot(*(pts[i + 1] - pts[i])) > 1e-9 * (1 + np.abs(pts[i]).max()),
+            # apart by more than a few rounding units of the coordinates (and 1e-9 L): a
+            # 6 L step at x = 1e12 L is a step
+            tol = max(1e-9, 64.0 * float(np.spacing(np.abs(pts[i:i + 2]).max())))
+            check(np.hypot(*(pts[i + 1] - pts[i])) > tol,
                   f"waypoints {i} and {i + 1} coincide at {_xy(pts[i])}")
         check(self.fillet_radius >= 0 and math.isfinite(self.fillet_radius),
               "fillet_radius must be a non-negative number (L)")
@@ -183,6 +187,7 @@ class Path(Reference):
         check(self.integral_gain >= 0 and math.isfinite(self.integral_gain),
               "integral_gain must be a non-negative number")
         self.segments  # fillets fit
+        check(math.isfinite(self.length), "the path is too long: its length overflows")
 
     def points(self) -> np.ndarray:
         pts = self.pattern.waypoints() if self.pattern is not None else self.waypoints
@@ -306,8 +311,9 @@ class Path(Reference):
 
     def polyline(self, step: float = 0.05) -> np.ndarray:
         """(n, 2) points along the path from the first waypoint to the last, ``step`` L apart
-        at most (for drawing)."""
-        n = max(2, int(math.ceil(self.length / step)) + 1)
+        at most (for drawing), evenly spaced in arc length; at most :data:`MAX_DRAWN_POINTS`
+        of them (a longer path: wider apart), bounded before anything is allocated."""
+        n = max(2, min(MAX_DRAWN_POINTS, int(math.ceil(min(self.length / step, 1e18))) + 1))
         return np.array([self.point(s)[:2] for s in np.linspace(0.0, self.length, n)])
 
     def check_turns(self, coefficients, limit_deg: float, allocation=None) -> None:

@@ -43,7 +43,7 @@ use exactly this interface. A subclass must provide:
 
 Non-finite parameters or initial states are refused when the scenario is packed. A law is
 named in a scenario file by ``[controller] kind``: a built-in name (:data:`BUILTIN`), a
-name registered by an installed package in the ``auvtrack.control.laws`` entry-point group
+name registered by an installed package in the ``auvtrack.controllers`` entry-point group
 (``name = "package.module:Class"``), or ``"package.module:Class"`` itself. Its other keys
 are the dataclass's fields, checked like every other table.
 """
@@ -141,8 +141,18 @@ def _parameters(d: Coefficients) -> tuple[float, ...]:
 def _checked_array(method, what: str):
     @functools.wraps(method)
     def wrapper(self, *args):
-        out = np.asarray(method(self, *args), dtype=np.float64)
         name = type(self).__name__
+        try:
+            out = np.asarray(method(self, *args), dtype=np.float64)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # the law's own code: sys.exit and BaseException too
+            if isinstance(e, SystemExit):
+                did = f"called sys.exit({e.code!r})"
+            else:
+                did = f"raised {type(e).__name__}" + (f": {str(e).splitlines()[0]}"
+                                                      if str(e).strip() else "")
+            raise ConfigError(f"controller {self.kind!r}: {name}.{what}() {did}") from None
         check(out.ndim == 1, f"{name}.{what} must return a 1-D array, got shape {out.shape}")
         check(bool(np.all(np.isfinite(out))), f"{name}.{what} holds a non-finite value")
         if what == "initial_state":
@@ -187,7 +197,7 @@ class Controller:
 # --- the registry ---------------------------------------------------------------------
 
 def registered() -> dict[str, str]:
-    """Names of the ``auvtrack.control.laws`` entry points of installed packages → targets."""
+    """Names of the ``auvtrack.controllers`` entry points of installed packages → targets."""
     try:
         eps = importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
     except Exception:  # a broken distribution's metadata must not break scenario loading
@@ -201,10 +211,13 @@ def _import_target(target: str, where: str):
         raise ConfigError(f"{where}: {target!r} is not of the form 'package.module:Class'")
     try:
         module = importlib.import_module(module_name)
-    except Exception as e:  # the user's module failing to import is a configuration error
-        raise ConfigError(f"{where}: cannot import {module_name!r} "
-                          f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
-                          ) from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # the user's module failing to import (or calling sys.exit
+        # there) is a configuration error
+        what = (f"it called sys.exit({e.code!r})" if isinstance(e, SystemExit) else
+                f"{type(e).__name__}: {str(e).splitlines()[0] if str(e).strip() else ''}")
+        raise ConfigError(f"{where}: cannot import {module_name!r} ({what})") from None
     obj = module
     for part in attr.split("."):
         obj = getattr(obj, part, None)
@@ -239,11 +252,16 @@ def check_law(cls, where: str = "controller") -> type[Controller]:
 
 def controller_class(kind, where: str = "controller.kind") -> type[Controller]:
     """The law class a scenario's ``[controller] kind`` names: a built-in, an entry point of
-    the ``auvtrack.control.laws`` group, or ``'package.module:Class'``. ConfigError (one
+    the ``auvtrack.controllers`` group, or ``'package.module:Class'``. ConfigError (one
     line) for a non-string, unknown or unimportable kind."""
     target = None
     if isinstance(kind, str):
-        target = BUILTIN.get(kind) or registered().get(kind) or (kind if ":" in kind else None)
+        entry = registered().get(kind) if kind not in BUILTIN else None
+        if entry is not None and ":" not in entry.strip(" :"):
+            raise ConfigError(f"{where} = {kind!r}: the installed entry point {kind!r} (group "
+                              f"{ENTRY_POINT_GROUP}) names {entry!r}, not 'package.module:Class'"
+                              " (a broken package's metadata)")
+        target = BUILTIN.get(kind) or entry or (kind if ":" in kind else None)
     if target is None:
         names = [*BUILTIN, *registered()]
         raise ConfigError(f"{where} must be one of {', '.join(names)} or "

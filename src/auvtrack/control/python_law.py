@@ -147,8 +147,20 @@ class PythonLaw(Controller):
 # --- loading a law by name (the command line's --python-law) ---------------------------
 
 def _first_line(e: BaseException) -> str:
-    text = str(e).splitlines()[0] if str(e) else ""
+    try:
+        text = str(e).splitlines()[0] if str(e) else ""
+    except Exception:  # a user's exception whose __str__ fails
+        text = ""
     return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def user_failure(e: BaseException) -> str:
+    """What user code did, in a few words: ``called sys.exit(3)`` or ``raised X: ...``.
+    Anything a law or its module raises is its error, sys.exit and BaseException
+    subclasses (GeneratorExit, a custom one) included; only Ctrl-C is not."""
+    if isinstance(e, SystemExit):
+        return f"called sys.exit({e.code!r})"
+    return f"raised {_first_line(e)}"
 
 
 def _import_file(path: Path, where: str):
@@ -167,9 +179,11 @@ def _import_file(path: Path, where: str):
     sys.modules[name] = module  # a dataclass defined in the file needs its module
     try:
         spec.loader.exec_module(module)
-    except Exception as e:
-        del sys.modules[name]
-        raise ConfigError(f"{where}: cannot import {path} ({_first_line(e)})") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # sys.exit at import included: an error of that file
+        sys.modules.pop(name, None)
+        raise ConfigError(f"{where}: cannot import {path} (it {user_failure(e)})") from None
     return module
 
 
@@ -196,8 +210,10 @@ def _as_law(obj, where: str):
     if isinstance(obj, type) or (_accepts(obj, 4) is False and _accepts(obj, 0)):
         try:
             law = obj()
-        except Exception as e:
-            raise ConfigError(f"{where}: the factory failed ({_first_line(e)})") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:
+            raise ConfigError(f"{where}: the factory failed (it {user_failure(e)})") from None
         if not callable(law):
             raise ConfigError(f"{where}: the factory returned a {type(law).__name__}, not a "
                               f"law {law_args}")
@@ -228,9 +244,11 @@ def load_python_law(target: str, where: str = "--python-law") -> tuple[Callable,
     else:
         try:
             module = importlib.import_module(module_part)
-        except Exception as e:
-            raise ConfigError(f"{where}: cannot import {module_part!r} ({_first_line(e)}); "
-                              "a file is given as FILE.py:NAME") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # sys.exit at import included
+            raise ConfigError(f"{where}: cannot import {module_part!r} (it {user_failure(e)});"
+                              " a file is given as FILE.py:NAME") from None
     obj = module
     for part in name.split("."):
         if not hasattr(obj, part):
@@ -253,11 +271,15 @@ class GuardedLaw:
     def _reset(self, scenario) -> None:
         try:
             self.law.reset(scenario)
-        except Exception as e:
-            raise LawError(f"{self.source}: reset raised {_first_line(e)}") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:
+            raise LawError(f"{self.source}: reset {user_failure(e)}") from None
 
     def __call__(self, t_T, measurement, reference, actuators):
         try:
             return self.law(t_T, measurement, reference, actuators)
-        except Exception as e:
-            raise LawError(f"{self.source} raised {_first_line(e)} at t = {t_T:g} T") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:
+            raise LawError(f"{self.source} {user_failure(e)} at t = {t_T:g} T") from None

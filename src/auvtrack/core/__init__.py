@@ -31,10 +31,12 @@ one-line warning (numba is pinned to the tested range in pyproject.toml):
 
 Saves to the disk cache are locked (``filelock`` on a file in the cache directory) and
 write an entry's code before the index that names it, so that several processes may compile
-kernels into one cache at once (``auvtrack.engine.precompile``): numba alone reads the index, picks
-the next free data-file name and writes the index, then the code, so two processes could
-give two kernels one file, or a reader could load a file before it is written.
-:func:`cache_shared` says whether this holds here (numba with the internals above); where it does not, each process compiles alone.
+kernels into one cache at once (``auvtrack.engine.precompile``): numba alone reads the
+index, picks the next free data-file name and writes the index, then the code, so two
+processes could give two kernels one file, or a reader could load a file before it is
+written.
+:func:`cache_shared` says whether this holds here (numba with the internals above); where
+it does not, each process compiles alone.
 """
 import contextlib
 import functools
@@ -91,6 +93,32 @@ class _CompileNotice(event.Listener):
 
 
 event.register("numba:compile", _CompileNotice())
+
+
+def _guard_entry_point_scan():
+    """numba reads every installed package's entry points before its first compile; a
+    broken package's metadata (a non-UTF-8 entry_points.txt) must not stop auvtrack's
+    kernels from compiling: the scan's failure becomes one warning (no numba extension
+    is loaded then)."""
+    from numba.core import entrypoints
+
+    scan = entrypoints.init_all
+    if getattr(scan, "guarded_by_auvtrack", False):
+        return
+
+    def init_all():
+        try:
+            scan()
+        except Exception as e:  # numba set its flag first: the scan is not tried again
+            entrypoints._already_initialized = True
+            warnings.warn(f"numba could not read the installed packages' entry points "
+                          f"({type(e).__name__}: {e}); numba extensions are not loaded")
+
+    init_all.guarded_by_auvtrack = True
+    entrypoints.init_all = init_all
+
+
+_guard_entry_point_scan()
 
 
 @functools.cache

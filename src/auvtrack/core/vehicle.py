@@ -3,7 +3,7 @@
 Coefficients travel as one float64 vector indexed by the constants below.
 All quantities are the seed's normalized ones: lengths in vehicle lengths L,
 speeds in forward speed U, time in T = L/U, heading in rad. The rudder angle
-enters the equations in degrees (the seed's convention, see README "Units").
+enters the equations in degrees (the seed's convention: docs, "The rudder unit").
 """
 import numpy as np
 from auvtrack.core import jit

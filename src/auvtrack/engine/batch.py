@@ -90,6 +90,9 @@ def stack_inputs(inputs: Sequence[KernelInputs]) -> KernelInputs:
 def thread_count(workers: int | None) -> int:
     """Threads for ``workers`` (None: all the machine allows); ValueError if impossible."""
     limit = numba.config.NUMBA_NUM_THREADS
+    if workers is not None and (isinstance(workers, bool) or not isinstance(
+            workers, (int, np.integer))):  # 1.5 is not taken as 1
+        raise ValueError(f"workers must be a whole number of threads (or None), got {workers!r}")
     n = limit if workers is None else int(workers)
     if not 1 <= n <= limit:
         raise ValueError(f"workers must be between 1 and {limit} on this machine, got {workers}")

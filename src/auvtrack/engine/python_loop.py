@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time
+from decimal import Decimal
 from typing import Callable
 
 import numpy as np
@@ -54,17 +56,38 @@ def _rudder_positions(rudders, servo, command) -> tuple[float, float]:
     return min(lim, max(-lim, command[0])), min(lim, max(-lim, command[1]))
 
 
+def _angle(value) -> float | None:
+    """``value`` as a float if it is a real number (a bool or a string is not an angle),
+    ±inf if it is too large for one; None if it is not a number."""
+    if isinstance(value, np.ndarray):
+        if value.ndim != 0:
+            return None
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, Decimal)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:  # an int such as 10**400
+        return math.inf if value > 0 else -math.inf
+    except (TypeError, ValueError):
+        return None
+
+
 def _command(out, t) -> tuple[float, float]:
     """The law's output as two finite floats, else LawError."""
-    try:
-        a = np.asarray(out, dtype=float)
-    except (TypeError, ValueError):
-        a = None
-    if a is None or a.shape != (2,):
-        text = repr(out)
+    angles = None
+    if isinstance(out, (tuple, list)) or (isinstance(out, np.ndarray) and out.ndim == 1):
+        if len(out) == 2:
+            angles = [_angle(v) for v in out]
+    if angles is None or None in angles:
+        try:
+            text = repr(out)
+        except Exception:
+            text = f"a {type(out).__name__}"
         text = text if len(text) <= 60 else text[:57] + "..."
-        raise LawError(f"the law must return (stern_deg, bow_deg), got {text} at t = {t:g} T")
-    command = (float(a[0]), float(a[1]))
+        raise LawError(f"the law must return (stern_deg, bow_deg), got {text} at t = {t:g} T"
+                       " (two numbers: not strings, not bools)")
+    command = (angles[0], angles[1])
     if not (math.isfinite(command[0]) and math.isfinite(command[1])):
         raise LawError(f"the law returned {command} at t = {t:g} T; rudder commands must be "
                        "finite (deg)")

@@ -1,5 +1,5 @@
-"""One entry point: ``simulate(scenario)``; ``simulate_batch(scenarios)`` runs many (it lives
-in ``auvtrack.engine.batch`` and is importable from here too).
+"""One entry point: ``simulate(scenario)``; ``simulate_batch(scenarios)``
+(:mod:`auvtrack.engine.batch`) runs many.
 
 A :class:`Scenario` gathers the orthogonal pieces: what is simulated (vehicle, controller,
 reference, disturbances, variations, noise, rudders, initial state) and how (``Settings``:

@@ -69,6 +69,7 @@ def _data_path(name: str) -> str:
 
 
 DEFAULT_SCENARIO = _data_path("physical-tracking.toml")
+MAX_EPISODE_COST = 1e300  # the largest cost an episode may reach: rewards stay finite
 DEFAULT_SPEC = _data_path("physical-tracking-spec.toml")
 
 
@@ -355,7 +356,15 @@ def load_task(scenario=None, spec=None, control_period: float | None = None,
                           f"control periods {period:g} T")
     settings = dataclasses.replace(s, control_period=hold * s.dt, save_every=0)
     base = dataclasses.replace(base, settings=settings)
-    return Task(base, spec, hold, as_reward(reward), label)
+    task = Task(base, spec, hold, as_reward(reward), label)
+    # every step's cost is at most c_max·Δ and a termination's penalty at most c_max·t_final:
+    # finite, so that no reward overflows (to -inf, or to a cost of 0, the best possible)
+    worst = task.failure_rate * s.t_final
+    if not (math.isfinite(worst) and worst <= MAX_EPISODE_COST):
+        raise ConfigError(f"{label}: the reward weights are too large: an episode could cost "
+                          f"{worst:.3g}, more than {MAX_EPISODE_COST:g} (the cost rate at the "
+                          "divergence bounds times t_final); scale them down")
+    return task
 
 
 # --- episode seeding ------------------------------------------------------------------
@@ -402,9 +411,18 @@ def step_cost(state: np.ndarray, ref: np.ndarray, action: np.ndarray, reward: Re
 
 def clip_action(action, n: int) -> np.ndarray:
     """(n, 2) float64 copy of ``action`` clipped to [-1, 1]: ``np.clip``'s numbers (max,
-    then min; NaN stays NaN) without its wrapper's cost on small arrays."""
+    then min) without its wrapper's cost on small arrays. The one rule for a non-finite
+    action, in both environments: ±inf is a full rudder (clipped to ±1, as any number past
+    the limit), NaN is refused (ValueError): it is no command, and no reward can be given
+    for it."""
     a = np.array(action, dtype=np.float64).reshape(n, 2)
-    return np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+    a = np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+    if np.isnan(a).any():
+        rows = np.flatnonzero(np.isnan(a).any(axis=1)).tolist()
+        where = "" if n == 1 else f" of environment{'s' if len(rows) > 1 else ''} {rows}"
+        raise ValueError(f"the action{where} holds NaN: an action is two numbers in [-1, 1] "
+                         "(stern, bow; ±inf is clipped to ±1)")
+    return a
 
 
 # One compiled pass over the rows each (a few µs a call, where a dozen numpy operations
@@ -453,6 +471,6 @@ def _cost_rows(state, ref, action, weight_y, weight_psi, weight_rudder, period, 
 
 
 def describe() -> list[dict[str, Any]]:
-    """The observation table (README, docstrings, tests)."""
+    """The observation table (the Gymnasium tutorial, docstrings, tests)."""
     return [{"index": i, "name": n, "quantity": q, "unit": u, "scale": s}
             for i, (n, q, u, s) in enumerate(OBSERVATION)]

@@ -53,9 +53,9 @@ class TrackingEnv(gym.Env):
     One step holds the commands ``action × limit_deg`` (action in [-1, 1]², stern then bow)
     over ``control_period`` T (default: the scenario's ``settings.control_period``, else
     0.05 T), integrated by the engine's RK4 with the scenario's dt. The observation, the
-    reward and the episode's end are those of :mod:`auvtrack.envs.task` (tables in the
-    README): ``terminated`` when the engine's verdict is diverged, singular (cos ψ = 0) or
-    non-finite, ``truncated`` at the scenario's t_final. ``reset(seed=s)`` makes the
+    reward and the episode's end are those of :mod:`auvtrack.envs.task` (tables in the docs'
+    Gymnasium tutorial): ``terminated`` when the engine's verdict is diverged, singular
+    (cos ψ = 0) or non-finite, ``truncated`` at the scenario's t_final. ``reset(seed=s)`` makes the
     episodes that follow reproducible: episode k of seed s is the same wherever it runs.
     """
 
@@ -131,6 +131,9 @@ class TrackingEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if not self._track:  # as gymnasium's OrderEnforcing wrapper says it
+            raise gym.error.ResetNeeded("Cannot call `env.render()` before calling "
+                                        "`env.reset()`")
         from auvtrack.plotting.top_down import top_down
 
         return top_down(self._track, self._scenario, self.task.control_period)

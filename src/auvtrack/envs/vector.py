@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from auvtrack.core import sim as core
 from auvtrack.envs import task as T
+from auvtrack.engine.batch import thread_count
 from auvtrack.envs.engine import BatchEngine
 from auvtrack.envs.tracking import EpisodeSeeds, TrackingEnv, action_space, observation_space
 
@@ -43,6 +45,7 @@ class TrackingVectorEnv(VectorEnv):
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
+        thread_count(workers)  # checked now, not at the first reset
         self._workers = workers
         self._seeds = EpisodeSeeds(self.num_envs)
         self._episodes = T.EpisodeInputs(self.task, self.num_envs)
@@ -82,6 +85,10 @@ class TrackingVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"reset(seed=...) needs {n} seeds, got {len(seeds)}")
+        for s in seeds:  # each as the single environment's reset(seed=s) takes it
+            if s is not None and (not isinstance(s, (int, np.integer)) or s < 0):
+                raise gymnasium.error.Error(f"Seed must be a python integer >= 0, actual "
+                                            f"value: {s!r}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:

@@ -153,4 +153,10 @@ def analyse(scenario: Scenario, limit_deg: float | None = None,
     return Feasibility(
         scenario, limit, source, t, ds, db, shaping.demand_packed(packed, c, t_end),
         shaping.time_scale(scenario.reference, c, limit, t_end),
-        transient_demand(scenario, window_T), window_T, slow_down(scenario))
+        transient_demand(scenario, window_T), used_window_T(scenario, window_T),
+        slow_down(scenario))
+
+
+def used_window_T(scenario: Scenario, window_T: float) -> float:
+    """The transient window the run covers: ``window_T`` capped at t_final."""
+    return min(window_T, scenario.settings.t_final)

@@ -33,10 +33,14 @@ class SineMap:
         return [float(w[j] - f[j] * (w[j + 1] - w[j]) / (f[j + 1] - f[j])) for j in k]
 
 
-def sine_map(c: Coefficients = Coefficients(), amplitudes_L=AMPLITUDES_L,
+def sine_map(c: Coefficients | None = None, amplitudes_L=AMPLITUDES_L,
              omegas=OMEGAS, psi_amplitude_rad: float = 1.0) -> SineMap:
     """Trajectory-only max(|δs|, |δb|) over one period for every (a, ω), one vectorised
-    inverse-dynamics pass (sampled: low by about (π/SAMPLES)²/2 relative)."""
+    inverse-dynamics pass (sampled: low by about (π/SAMPLES)²/2 relative); ``c`` defaults
+    to the seed's coefficients (made on the call: importing this module calls nothing
+    compiled)."""
+    if c is None:
+        c = Coefficients()
     a = np.asarray(amplitudes_L, float)[:, None, None]
     w = np.asarray(omegas, float)[None, :, None]
     th = np.linspace(0.0, 2 * math.pi, SAMPLES, endpoint=False)[None, None, :]

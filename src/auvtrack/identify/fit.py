@@ -495,22 +495,37 @@ def _uncertainty(problem: _Problem, z: np.ndarray, J: np.ndarray, res: np.ndarra
     """(covariance of the free derivatives in file units, s², dof, singular values of the
     relative Fisher information's square root, right singular vectors), the logs' initial
     states marginalized."""
-    k = len(problem.free)
     N, P = J.shape
     dof = max(N - P, 1)
     s2 = float(res @ res) / dof
+    cov, S, Vt, good = information_covariance(problem, J)
+    return cov * s2, s2, dof, S, Vt, good
+
+
+def marginal_jacobian(problem: _Problem, J: np.ndarray) -> np.ndarray:
+    """The weighted Jacobian's derivative columns with the initial states' directions
+    projected out: (Jcᵀ Jc) is the Fisher information of the derivatives (scaled by
+    coef_scale) with the initial states marginalized (their Schur complement)."""
+    k = len(problem.free)
     Jc, Js = J[:, :k], J[:, k:]
     if Js.shape[1]:
-        Q, R = np.linalg.qr(Js)
-        Jc = Jc - Q @ (Q.T @ Jc)  # the initial states' directions projected out
+        Q, _ = np.linalg.qr(Js)
+        Jc = Jc - Q @ (Q.T @ Jc)
+    return Jc
+
+
+def information_covariance(problem: _Problem, J: np.ndarray):
+    """(covariance of the free derivatives in file units for unit weighted noise, singular
+    values of the marginal Jacobian, its right singular vectors, which are not blind): the
+    pseudo-inverse of the Fisher information JᵀJ, the blind directions left out."""
+    Jc = marginal_jacobian(problem, J)
     # z of a derivative is its value over coef_scale: Jc is already relative
     U, S, Vt = np.linalg.svd(Jc, full_matrices=False)
     good = S > NULL_RATIO * (S.max() if S.size else 0.0)
     inv = np.zeros_like(S)
     inv[good] = 1.0 / S[good] ** 2
-    cov_z = (Vt.T * inv) @ Vt * s2
-    cov = cov_z * np.outer(problem.coef_scale, problem.coef_scale)
-    return cov, s2, dof, S, Vt, good
+    cov_z = (Vt.T * inv) @ Vt
+    return cov_z * np.outer(problem.coef_scale, problem.coef_scale), S, Vt, good
 
 
 def identify_vehicle(logs, vehicle="seed-physical", free=None, noise=None, columns=None,
@@ -537,12 +552,12 @@ def identify_vehicle(logs, vehicle="seed-physical", free=None, noise=None, colum
     for i, n in enumerate(names):  # residuals and initial states are keyed by the log's name
         if names.count(n) > 1:
             logs[i] = dataclasses.replace(logs[i], name=f"{n}#{names[:i + 1].count(n)}")
+    sigma, source = _noise_tables(logs, stated, base)
     n_data = sum(lg.samples * len(lg.channels) for lg in logs)
     n_par = len(free) + sum(sum(_reaches(q, lg.channels) for q in OUTPUTS) for lg in logs)
     if n_data <= n_par:
         raise ConfigError(f"the logs hold {n_data} measured values for {n_par} unknowns "
                           "(derivatives and initial states): longer logs are needed")
-    sigma, source = _noise_tables(logs, stated, base)
     base_values = {n: getattr(base.coefficients, n) for n in free}
     start = equation_error(base, free, logs)
     if not _valid(base, start):
@@ -662,8 +677,14 @@ def verdict(result: IdentificationResult, logs: list[Log]) -> str:
                      f"{100 * rel:.2g} % of the values, {worst}).")
     bad = [n for n in result.free if not result.identifiable[n]]
     if bad:
+        groups: dict[str, list[str]] = {}
+        for n in bad:
+            why = result.reasons.get(n, "too uncertain")
+            if why.startswith("these logs see it only"):
+                why = "these logs see them only in combinations: they cannot be told apart"
+            groups.setdefault(why, []).append(n)
         parts.append("They do not identify " + "; ".join(
-            f"{n} ({result.reasons.get(n, 'too uncertain')})" for n in bad)
+            f"{', '.join(names)} ({why})" for why, names in groups.items())
             + f": held at {result.base.name}'s values.")
     names, C = result.correlation_names, result.correlation
     pairs = [(abs(C[i, j]), names[i], names[j]) for i in range(len(names))
@@ -688,7 +709,8 @@ def verdict(result: IdentificationResult, logs: list[Log]) -> str:
         hints.append("a PRBS or zigzag with each rudder in turn (rudder reversals separate the "
                      "damping from the rudder derivatives; auvtrack maneuver prbs)")
     if hints:
-        parts.append("To identify them: " + "; ".join(hints) + ".")
+        parts.append(("To identify them: " if bad else "To separate them: ")
+                     + "; ".join(hints) + ".")
     if not bad and not pairs:
         parts.append("No free derivative is confounded with another.")
     return " ".join(parts)

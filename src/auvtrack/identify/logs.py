@@ -77,6 +77,7 @@ class Log:
     bow_deg: np.ndarray
     columns: dict[str, str] = field(default_factory=dict)
     scale: dict[str, float] = field(default_factory=dict)
+    time_column: str = "t_T"
 
     @property
     def samples(self) -> int:
@@ -215,7 +216,8 @@ def parse_log(text: str, vehicle, label: str, columns: dict[str, str] | None = N
     if sha256 is None:
         sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
     return Log(name=Path(label).name, sha256=sha256, t_T=t * factor(t_name, L, T),
-               outputs=outputs, stern_deg=stern, bow_deg=bow, columns=names, scale=scale)
+               outputs=outputs, stern_deg=stern, bow_deg=bow, columns=names, scale=scale,
+               time_column=t_name)
 
 
 def log_table(t_T, states: np.ndarray, stern_deg, bow_deg, vehicle, units: str = "si",

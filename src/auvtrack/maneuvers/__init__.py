@@ -1,6 +1,7 @@
-"""Standard open-loop maneuvers: the turning circle and the zigzag (``auvtrack maneuver``)."""
-from auvtrack.maneuvers.trials import (Maneuver, ManeuverResult, linear_turn, rudder_command,
-                                       steady_state_linear, turning_circle, zigzag)
+"""Standard open-loop maneuvers: the turning circle, the zigzag and a PRBS (``auvtrack maneuver``)."""
+from auvtrack.maneuvers.trials import (Maneuver, ManeuverResult, linear_turn, prbs,
+                                       rudder_command, steady_state_linear, turning_circle,
+                                       zigzag)
 
-__all__ = ["Maneuver", "ManeuverResult", "linear_turn", "rudder_command", "steady_state_linear",
-           "turning_circle", "zigzag"]
+__all__ = ["Maneuver", "ManeuverResult", "linear_turn", "prbs", "rudder_command",
+           "steady_state_linear", "turning_circle", "zigzag"]

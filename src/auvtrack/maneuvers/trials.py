@@ -15,7 +15,9 @@ Numbers (normalized: L, U, T = L/U; SI with the vehicle's L and U):
 * zigzag δ/ψ_sw: the rudder is reversed whenever the heading change reaches ±ψ_sw;
   ``first_overshoot_deg`` and ``second_overshoot_deg`` are the heading's excursions
   beyond ψ_sw after the first and second reversals, ``period_T`` the time from the first
-  reversal to the third (one full oscillation), ``time_to_first_switch_T``.
+  reversal to the third (one full oscillation), ``time_to_first_switch_T``;
+* PRBS (an identification trial): each rudder named steps between ±δ, its sign drawn
+  anew (equal odds, a seeded generator) every ``hold`` T, each rudder its own sequence.
 
 In a constant current (``Maneuver.current``; ``auvtrack maneuver --set current.speed_U=...``)
 the motion through the water is that of still water (the plant is written in relative
@@ -92,16 +94,21 @@ def linear_time_constant(vehicle: Vehicle) -> float:
 class Maneuver:
     """A maneuver: ``kind``, rudder angle, which rudders, zigzag switch heading, step."""
 
-    kind: Literal["turning-circle", "zigzag"] = "turning-circle"
+    kind: Literal["turning-circle", "zigzag", "prbs"] = "turning-circle"
     rudder_deg: float = 10.0
     rudders: Literal["stern", "bow", "both"] = "stern"
     switch_deg: float | None = None  # zigzag: default = rudder_deg (10/10, 20/20)
     dt: float | None = None          # default: a heading step of at most 1e-3 rad
     t_final: float | None = None     # default: long enough for the numbers
     current: Current = field(default_factory=Current)  # constant only
+    hold: float | None = None        # prbs: T between draws (default: the slowest time constant)
+    seed: int = 1                    # prbs: the sequence
 
     def __post_init__(self):
-        check(self.kind in ("turning-circle", "zigzag"), "kind must be turning-circle or zigzag")
+        check(self.kind in ("turning-circle", "zigzag", "prbs"),
+              "kind must be turning-circle, zigzag or prbs")
+        if self.hold is not None:
+            positive("hold", self.hold)
         check(math.isfinite(self.rudder_deg) and 0 < abs(self.rudder_deg) <= 90,
               f"rudder_deg must be in (0, 90] in size, got {self.rudder_deg!r}")
         check(self.rudders in RUDDER_SETS, f"rudders must be one of {', '.join(RUDDER_SETS)}")
@@ -126,6 +133,13 @@ class ManeuverResult:
     sign: np.ndarray    # command sign at each sample
     switch_t: np.ndarray
     metrics: dict = field(default_factory=dict)
+    rudders_deg: np.ndarray | None = None  # (n, 2) applied stern, bow [deg] (prbs)
+
+    def applied_rudders_deg(self) -> np.ndarray:
+        """(n, 2) stern and bow rudder angles at each sample, deg."""
+        if self.rudders_deg is not None:
+            return self.rudders_deg
+        return self.sign[:, None] * np.asarray(self.command_deg, dtype=float)[None, :]
 
     @property
     def heading_change_deg(self) -> np.ndarray:
@@ -262,4 +276,75 @@ def zigzag(vehicle: Vehicle, man: Maneuver = Maneuver(kind="zigzag")) -> Maneuve
     m.update({"time_to_first_switch_T": float(sw[0]) if len(sw) else None,
               "first_overshoot_deg": first, "second_overshoot_deg": second,
               "period_T": period, "period_s": None if period is None else period * T})
+    return res
+
+
+PRBS_HOLDS = 40  # default length of a PRBS: this many holds
+
+
+def prbs(vehicle: Vehicle, man: Maneuver = Maneuver(kind="prbs")) -> ManeuverResult:
+    """A pseudo-random binary sequence of rudder steps from straight running at ψ = 0: each
+    rudder of ``man.rudders`` (``both``: each its own sequence) at ±``rudder_deg``, the sign
+    drawn anew every ``hold`` T (default the linear model's slowest time constant), for
+    ``t_final`` (default 40 holds). Each hold is one call of ``core.vehicle.open_loop`` (the
+    RK4 of the other maneuvers) continued from the previous one's end."""
+    check(man.rudders in RUDDER_SETS, f"rudders must be one of {', '.join(RUDDER_SETS)}")
+    if man.rudders != "stern" and vehicle.rudders != "stern and bow":
+        raise ConfigError(f"vehicle {vehicle.name!r} has a single stern rudder: --rudders "
+                          f"{man.rudders} is not possible (use stern)")
+    amplitude = abs(man.rudder_deg)
+    tau = linear_time_constant(vehicle)
+    hold = man.hold if man.hold is not None else tau
+    _, r_lin = steady_state_linear(vehicle, amplitude if man.rudders != "bow" else 0.0,
+                                   amplitude if man.rudders != "stern" else 0.0)
+    dt = man.dt or min(MAX_DT, HEADING_STEP_RAD / max(abs(r_lin), 1e-12))
+    t_final = man.t_final if man.t_final is not None else PRBS_HOLDS * hold
+    with np.errstate(all="ignore"):  # sizes bounded as floats before any integer is made
+        per_hold_f, holds_f = max(1.0, math.ceil(hold / dt - 1e-9)), t_final / hold
+    check(math.isfinite(per_hold_f * holds_f) and per_hold_f * max(holds_f, 1.0) <= MAX_STEPS,
+          f"a PRBS of {t_final:g} T in holds of {hold:g} T needs {per_hold_f * holds_f:.3g} "
+          f"steps, at most {MAX_STEPS} (a longer hold or a shorter maneuver)")
+    per_hold = int(per_hold_f)
+    dt = hold / per_hold  # the switches on the step grid
+    n_holds = max(1, int(math.ceil(holds_f - 1e-9)))
+    n = n_holds * per_hold
+    rng = np.random.default_rng(man.seed)
+    levels = amplitude * np.where(rng.random((2, n_holds)) < 0.5, -1.0, 1.0)
+    if man.rudders == "stern":
+        levels[1] = 0.0
+    elif man.rudders == "bow":
+        levels[0] = 0.0
+    coeff, (xi, w) = vehicle.coefficients.as_array(), vehicle.drag.quadrature()
+    current = np.asarray(man.current.velocity_U(), float)
+    X = np.empty((n + 1, core.N_PLANT))
+    rudders = np.empty((n + 1, 2))
+    seg_x, seg_sign = np.empty((per_hold + 1, core.N_PLANT)), np.empty(per_hold + 1)
+    switch_t = np.full(core.MAX_SWITCHES, np.nan)
+    x0 = np.zeros(core.N_PLANT)
+    for k in range(n_holds):
+        core.open_loop(coeff, xi, w, current, x0, dt, per_hold, levels[0, k], levels[1, k],
+                       0.0, 1.0, seg_x, seg_sign, switch_t)
+        X[k * per_hold:(k + 1) * per_hold + 1] = seg_x
+        rudders[k * per_hold:(k + 1) * per_hold] = levels[:, k]
+        x0 = seg_x[-1].copy()
+    rudders[-1] = levels[:, -1]
+    t = np.arange(n + 1) * dt
+    res = ManeuverResult(vehicle, man, (amplitude if man.rudders != "bow" else 0.0,
+                                        amplitude if man.rudders != "stern" else 0.0),
+                         t, X, np.ones(n + 1), t[np.flatnonzero(np.any(np.diff(rudders, axis=0)
+                                                                       != 0, axis=1)) + 1],
+                         rudders_deg=rudders)
+    sense = math.copysign(1.0, r_lin)
+    res.metrics = m = _common(vehicle, man, res.command_deg, dt, sense)
+    for key in ("turn_sense", "turn_direction"):
+        del m[key]
+    m["sign_convention"] = ("positive rudder angles as in Eqs. (19)-(20); each rudder at "
+                            "+-rudder_deg, its sign drawn anew every hold")
+    T = vehicle.time_unit_s
+    m.update({"hold_T": hold, "hold_s": hold * T, "seed": man.seed, "holds": n_holds,
+              "stern_switches": int(np.count_nonzero(np.diff(levels[0]))),
+              "bow_switches": int(np.count_nonzero(np.diff(levels[1]))),
+              "t_end_T": float(t[-1]), "t_end_s": float(t[-1]) * T,
+              "max_heading_change_deg": float(np.max(np.abs(np.degrees(X[:, 2])))),
+              "rms_yaw_rate_deg_per_T": float(np.degrees(np.sqrt(np.mean(X[:, 4] ** 2))))})
     return res

@@ -13,7 +13,12 @@ Spec tables (values in the units of the quantity):
 * ``{dist = "uniform", low = A, high = B}`` or ``{dist = "uniform", rel_low = a, rel_high = b}``
   (base·(1 + U(a, b)));
 * ``{dist = "loguniform", low = A, high = B}`` (0 < A < B);
-* ``{dist = "choice", values = [...], weights = [...]}`` (weights optional).
+* ``{dist = "choice", values = [...], weights = [...]}`` (weights optional);
+* ``{dist = "mvnormal", keys = [K1, K2, ...], mean = [...], cov = [[...], ...]}``: several
+  quantities drawn together, correlated (``mean`` optional: the base values). It is a table
+  of its own, ``[uncertain.NAME]``, NAME only a label; each key keeps its own stream of
+  uniforms, turned into independent N(0, 1) draws z (inverse CDF) and then into
+  mean + C z with C the Cholesky factor of ``cov`` (symmetric positive definite).
 
 Every number must be finite (an infinite bound would draw inf or NaN).
 """
@@ -95,12 +100,48 @@ class Choice:
         return np.minimum(np.searchsorted(edges, u, side="right"), len(self.values) - 1)
 
 
+@dataclass(frozen=True)
+class MVNormal:
+    """A multivariate normal of the quantities ``keys`` (mean, covariance in their units)."""
+
+    keys: tuple[str, ...]
+    mean: tuple[float, ...]
+    cov: tuple[tuple[float, ...], ...]
+
+    @property
+    def cholesky(self) -> np.ndarray:
+        return np.linalg.cholesky(np.array(self.cov))
+
+    def sample(self, u: np.ndarray) -> np.ndarray:
+        """(len(keys), runs) draws from (len(keys), runs) uniforms, one row per key:
+        mean + C·Φ⁻¹(u), C C^T = cov."""
+        z = ndtri(np.asarray(u, float).reshape(len(self.keys), -1))
+        return np.array(self.mean)[:, None] + self.cholesky @ z
+
+
+@dataclass(frozen=True)
+class Component:
+    """Quantity ``index`` of a joint distribution (drawn with the others, never alone)."""
+
+    joint: MVNormal
+    index: int
+
+    @property
+    def mean(self) -> float:
+        return self.joint.mean[self.index]
+
+    @property
+    def std(self) -> float:
+        return math.sqrt(self.joint.cov[self.index][self.index])
+
+
 ALLOWED = {
     "normal": {"mean", "std", "rel_std", "min", "max"},
     "uniform": {"low", "high", "rel_low", "rel_high"},
     "loguniform": {"low", "high"},
     "choice": {"values", "weights"},
 }
+JOINT = {"mvnormal": {"keys", "mean", "cov"}}
 
 
 def _number(table: dict, name: str, where: str) -> float:
@@ -199,6 +240,9 @@ def parse(table, base, where: str):
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: expected a table like {{dist = \"normal\", rel_std = 0.1}}")
     kind = table.get("dist")
+    if isinstance(kind, str) and kind in JOINT:
+        raise ConfigError(f"{where}: dist = {kind!r} draws several quantities: give it a "
+                          f"table of its own, [uncertain.NAME] with keys = [...]")
     if not isinstance(kind, str) or kind not in ALLOWED:
         raise ConfigError(f"{where}: dist must be one of {', '.join(ALLOWED)}, got {kind!r}")
     unknown = sorted(set(table) - ALLOWED[kind] - {"dist"})
@@ -206,3 +250,68 @@ def parse(table, base, where: str):
         raise ConfigError(f"{where}: unknown key {unknown[0]!r} for dist = {kind!r} "
                           f"(allowed: {', '.join(sorted(ALLOWED[kind]))})")
     return _PARSERS[kind](table, base, where)
+
+
+def _numbers(value, size: int, what: str, where: str) -> list[float]:
+    if (not isinstance(value, list) or len(value) != size
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                   for x in value)):
+        raise ConfigError(f"{where}: {what} must be a list of {size} finite numbers, got "
+                          f"{value!r}")
+    return [float(x) for x in value]
+
+
+def joint_keys(table: dict, where: str) -> list[str]:
+    """The quantities a joint table names (checked: a non-empty list of distinct strings)."""
+    unknown = sorted(set(table) - JOINT["mvnormal"] - {"dist"})
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r} for dist = 'mvnormal' "
+                          f"(allowed: {', '.join(sorted(JOINT['mvnormal']))})")
+    keys = table.get("keys")
+    if (not isinstance(keys, list) or not keys
+            or not all(isinstance(k, str) and k for k in keys)):
+        raise ConfigError(f"{where}: keys must be a non-empty list of quantity names, e.g. "
+                          f"[\"coefficients.Y_v\", \"coefficients.N_r\"], got {keys!r}")
+    twice = [k for k in keys if keys.count(k) > 1]
+    if twice:
+        raise ConfigError(f"{where}: keys names {twice[0]!r} twice")
+    return list(keys)
+
+
+def parse_joint(table: dict, bases: list, where: str) -> MVNormal:
+    """A multivariate normal from its table; ``bases``: the base values of its keys (the
+    mean when none is given)."""
+    keys = joint_keys(table, where)
+    k = len(keys)
+    if "mean" in table:
+        mean = _numbers(table["mean"], k, "mean", where)
+    else:
+        mean = [_base_number(b, f"{where}: {key}") for b, key in zip(bases, keys)]
+    rows = table.get("cov")
+    if not isinstance(rows, list) or len(rows) != k:
+        raise ConfigError(f"{where}: cov must be a {k}×{k} matrix (a list of {k} rows of "
+                          f"{k} numbers), got {rows!r}")
+    cov = np.array([_numbers(r, k, f"cov row {i + 1}", where) for i, r in enumerate(rows)])
+    var = np.diag(cov)
+    if not np.all(var > 0):
+        i = int(np.argmin(var))
+        raise ConfigError(f"{where}: cov is not positive definite (the variance of {keys[i]} "
+                          f"is {float(var[i])!r}; a quantity known exactly: leave it out of keys)")
+    scale = np.sqrt(np.outer(var, var))
+    asym = np.abs(cov - cov.T) / scale
+    if np.any(asym > 1e-9):
+        i, j = np.unravel_index(int(np.argmax(asym)), asym.shape)
+        raise ConfigError(f"{where}: cov is not symmetric (row {i + 1} column {j + 1}: "
+                          f"{float(cov[i, j])!r}, row {j + 1} column {i + 1}: {float(cov[j, i])!r})")
+    cov = 0.5 * (cov + cov.T)
+    eig = np.linalg.eigvalsh(cov / scale)  # of the correlation matrix: free of the units
+    try:
+        np.linalg.cholesky(cov)
+        ok = eig.min() > 1e-12
+    except np.linalg.LinAlgError:
+        ok = False
+    if not ok:
+        raise ConfigError(f"{where}: cov is not positive definite (the smallest eigenvalue of "
+                          f"its correlation matrix is {eig.min():.3g}: some quantities are "
+                          "exact combinations of the others)")
+    return MVNormal(tuple(keys), tuple(mean), tuple(tuple(float(x) for x in r) for r in cov))

@@ -3,8 +3,8 @@ library (``vehicles/*.toml``).
 
 Units (seed §4, normalized): lengths in vehicle lengths L, speeds in U, time in T = L/U.
 Rudder angles are degrees everywhere outside the coefficients; a coefficient set says in
-``rudder_unit`` whether its rudder derivatives are per degree (the seed's reading, README
-"Units") or per radian, and the kernel always receives them per degree.
+``rudder_unit`` whether its rudder derivatives are per degree (the seed's reading, docs
+"The rudder unit") or per radian, and the kernel always receives them per degree.
 A vehicle also has a length ``length_m`` and a cruise speed ``speed_m_per_s`` (U), which
 only the SI-units layer uses.
 """
@@ -23,11 +23,17 @@ import numpy as np
 
 from auvtrack.schema import ConfigError, build, check, positive
 from auvtrack.core import vehicle as core
+from auvtrack.model.actuators import Rudders
 
 COEFFICIENT_NAMES = core.COEFF_NAMES
 RUDDER_DERIVATIVES = ("Y_delta_s", "Y_delta_b", "N_delta_s", "N_delta_b")
 _RUDDER_INDEX = [COEFFICIENT_NAMES.index(n) for n in RUDDER_DERIVATIVES]
 MAX_SPEED = 1e3  # normalized forward speed; far beyond any physical vehicle, keeps u² finite
+# (coefficient, +1: must be > 0 | -1: must be <= 0) of a physical body
+PHYSICAL_SIGNS = (("m", 1), ("I_z", 1), ("Y_vdot", -1), ("N_rdot", -1))
+PHYSICAL_REASON = {"m": "a mass", "I_z": "a moment of inertia",
+                   "Y_vdot": "sway added mass adds to the mass",
+                   "N_rdot": "yaw added inertia adds to the inertia"}
 DEFAULT_VEHICLE = "seed"
 
 
@@ -67,18 +73,33 @@ class Coefficients:
         positive("u", self.u)
         check(self.u <= MAX_SPEED, f"u = {self.u:g} exceeds {MAX_SPEED:g} (normalized: 1 is the "
               "design speed)")
+        # a physical body (Eqs. 19-20): positive mass and inertia, added mass that adds to
+        # them; Y_rdot and N_vdot may have either sign (nps-auv-ii has Y_rdot > 0)
+        for name, sign in PHYSICAL_SIGNS:
+            value = getattr(self, name)
+            check(value > 0 if sign > 0 else value <= 0,
+                  f"{name} = {value:g} must be {'> 0' if sign > 0 else '<= 0'} (a physical "
+                  f"body: {PHYSICAL_REASON[name]})")
         c = self.as_array()  # once: a drawn vehicle is checked for every episode
         m11, m12, m21, m22 = core.mass_matrix(c)
         check(m11 > 0 and m11 * m22 - m12 * m21 > 0,
               "the mass matrix of Eqs. (19)-(20) must be positive definite")
         b11, b12, b21, b22 = core.model_matrices(c)[4:]
+        check(all(math.isfinite(x) for x in (b11, b12, b21, b22)),
+              "the rudder matrix b of Eqs. (21)-(22) overflows (rudder derivatives too large "
+              "for the mass matrix)")
         if self.single_rudder:
             check(b11 != 0 or b21 != 0, "the stern rudder derivatives are both zero: the "
                   "vehicle cannot steer")
         else:
             b = np.array([[b11, b12], [b21, b22]])
-            check(abs(np.linalg.det(b)) > 1e-12 * np.abs(b).max() ** 2,
+            det = np.linalg.det(b)
+            check(abs(det) > 1e-12 * np.abs(b).max() ** 2,
                   "the rudder matrix b is singular (the two rudders act alike)")
+            with np.errstate(all="ignore"):  # the laws invert b (G = b⁻¹/u²)
+                usable = bool(np.all(np.isfinite(np.linalg.inv(b) / self.u ** 2)))
+            check(usable, "the rudder matrix b cannot be inverted in floating point (rudder "
+                  "derivatives too small)")
 
     @classmethod
     def refused(cls, base: Coefficients, columns: dict[str, np.ndarray]) -> np.ndarray:
@@ -93,6 +114,9 @@ class Coefficients:
         bad = ~np.isfinite(table).all(axis=0)
         u = table[COEFFICIENT_NAMES.index("u")]
         bad |= ~((u > 0) & (u <= MAX_SPEED))  # positive("u") and the MAX_SPEED bound
+        for name, sign in PHYSICAL_SIGNS:
+            value = table[COEFFICIENT_NAMES.index(name)]
+            bad |= ~(value > 0) if sign > 0 else ~(value <= 0)
         c = table.copy()
         if base.rudder_unit == "rad":
             c[_RUDDER_INDEX] *= math.pi / 180.0
@@ -109,6 +133,10 @@ class Coefficients:
             det[finite] = np.linalg.det(b[finite]) if finite.any() else det[finite]
             two = np.abs(det) > 1e-12 * np.abs(b).max(axis=(1, 2)) ** 2
             two &= finite
+            inverse = np.full(b.shape, np.nan)
+            inverse[two] = np.linalg.inv(b[two]) / (u[two] ** 2)[:, None, None]
+            two &= np.isfinite(inverse).all(axis=(1, 2))
+            bad |= ~finite
             bad |= np.where(single, ~((b11 != 0) | (b21 != 0)), ~two)
         return bad
 
@@ -145,7 +173,9 @@ class CrossflowDrag:
     d1 = ∫ C_Dy h(ξ) (v+ξr)|v+ξr| dξ over ξ ∈ [xi_tail, xi_nose] (normalized: ρ/2 is absorbed
     by the (ρ/2)L²U² force scale), h the hull height profile in L: an ellipse of maximum
     height ``max_height``, or the piecewise-linear ``profile_height`` at ``profile_xi``.
-    Gauss-Legendre quadrature with ``nodes`` points.
+    ``rule`` = "gauss-legendre": Gauss-Legendre quadrature with ``nodes`` points;
+    "stations": the strip sum of MSS ``npsauv.m``, ``nodes`` equally spaced stations from
+    xi_tail to xi_nose, both ends included, each weighted by their spacing.
     """
 
     enabled: bool = False
@@ -156,8 +186,11 @@ class CrossflowDrag:
     nodes: int = 24
     profile_xi: tuple[float, ...] = ()
     profile_height: tuple[float, ...] = ()
+    rule: Literal["gauss-legendre", "stations"] = "gauss-legendre"
 
     def __post_init__(self):
+        check(self.rule in ("gauss-legendre", "stations"),
+              f"rule must be 'gauss-legendre' or 'stations', got {self.rule!r}")
         positive("drag_coefficient", self.drag_coefficient)
         positive("max_height", self.max_height)
         check(self.xi_tail < self.xi_nose, "xi_tail must be below xi_nose")
@@ -179,10 +212,32 @@ class CrossflowDrag:
         """(ξ_q, C_Dy h(ξ_q) w_q); empty when disabled."""
         if not self.enabled:
             return np.zeros(0), np.zeros(0)
+        if self.rule == "stations":  # the strip sum: sum_k C h(xi_k) w|w| dxi
+            xi = np.linspace(self.xi_tail, self.xi_nose, self.nodes)
+            spacing = (self.xi_nose - self.xi_tail) / (self.nodes - 1)
+            return xi, self.drag_coefficient * self.height(xi) * spacing
         x, w = np.polynomial.legendre.leggauss(self.nodes)
         half = 0.5 * (self.xi_nose - self.xi_tail)
         xi = self.xi_tail + half * (x + 1.0)
         return xi, self.drag_coefficient * self.height(xi) * w * half
+
+
+@dataclass(frozen=True)
+class ActuatorDefaults:
+    """The rudders its source gives a vehicle (``[actuators]`` of a vehicle file, SI):
+    saturation at ±``limit_deg`` and a first-order servo of time constant
+    ``servo_time_constant_s`` (0: none); :meth:`Vehicle.default_rudders` normalizes them."""
+
+    limit_deg: float = field(default=30.0, metadata={"inf": True})
+    servo_time_constant_s: float = 0.0
+
+    def __post_init__(self):
+        check(self.limit_deg > 0, f"limit_deg must be positive (inf for none), got "
+              f"{self.limit_deg:g}")
+        check(self.servo_time_constant_s >= 0, "servo_time_constant_s must be >= 0 s (0 for "
+              f"no servo), got {self.servo_time_constant_s:g}")
+        check(self.servo_time_constant_s == 0 or math.isfinite(self.limit_deg),
+              "a servo (servo_time_constant_s > 0) needs a finite limit_deg")
 
 
 @dataclass(frozen=True)
@@ -200,6 +255,7 @@ class Vehicle:
     rudders: Literal["stern and bow", "stern"] = "stern and bow"
     length_m: float = 5.3
     speed_m_per_s: float = 1.5
+    actuators: ActuatorDefaults = field(default_factory=ActuatorDefaults)
 
     def __post_init__(self):
         positive("length_m", self.length_m)
@@ -216,6 +272,17 @@ class Vehicle:
         """T = L/U in seconds."""
         return self.length_m / self.speed_m_per_s
 
+    def default_rudders(self) -> Rudders:
+        """The vehicle's ``[actuators]`` as normalized rudders. A servo without a rate limit
+        (MSS's first order) gets the rate limit 2 limit/τ, the largest rate that servo reaches
+        from inside ±limit, so the rate limit never binds."""
+        a = self.actuators
+        if a.servo_time_constant_s == 0:
+            return Rudders(limit_deg=a.limit_deg)
+        tau = a.servo_time_constant_s / self.time_unit_s
+        return Rudders(limit_deg=a.limit_deg, rate_limit_deg_per_T=2 * a.limit_deg / tau,
+                       servo_time_constant=tau)
+
     def check_two_rudders(self, law: str) -> None:
         """One clear line if a law that needs two independent rudders meets this vehicle."""
         if self.rudders != "stern and bow":
@@ -227,7 +294,7 @@ class Vehicle:
 # --- the vehicle library -------------------------------------------------------------
 
 VEHICLE_KEYS = ("name", "description", "source", "rudder_unit", "rudders", "length_m",
-                "speed_m_per_s", "coefficients", "drag", "identified_from")
+                "speed_m_per_s", "coefficients", "drag", "actuators", "identified_from")
 
 
 def library_dir():
@@ -255,9 +322,11 @@ def read_vehicle_mapping(source: str) -> tuple[dict, str]:
         raise ConfigError(f"unknown vehicle {source!r} (library: {', '.join(library_names())};"
                           " or give a .toml file)")
     try:
-        return tomllib.loads(text), label
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{label}: invalid TOML: {e}") from None
+    data.setdefault("name", Path(label).stem)  # a file without a name: its file's stem
+    return data, label
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -285,9 +354,14 @@ def vehicle_from_mapping(data: dict, label: str) -> Vehicle:
     if "rudder_unit" in coefficients:
         raise ConfigError(f"{label}: rudder_unit belongs at the top of the vehicle, not in "
                           "[coefficients]")
-    coefficients["rudder_unit"] = data.pop("rudder_unit", "deg")
+    unit = data.pop("rudder_unit", None)
+    coefficients["rudder_unit"] = "deg" if unit is None else unit
     data["coefficients"] = coefficients
-    return build(Vehicle, data, label)
+    vehicle = build(Vehicle, data, label)
+    if unit is None:  # required (a per-degree reading is 57 times the per-radian one)
+        raise ConfigError(f"{label}: rudder_unit is required: \"deg\" or \"rad\", the unit "
+                          "the rudder derivatives are given per")
+    return vehicle
 
 
 def load_vehicle(source: str = DEFAULT_VEHICLE, overrides: dict | None = None) -> Vehicle:
