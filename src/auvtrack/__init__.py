@@ -15,7 +15,8 @@ The package's folders, lowest first (a folder imports only from those below it):
     engine/      simulate, the batch engine, plain-Python and NMPC loops, precompile
     config/      scenario and spec files, output files, provenance
     plotting/    figures and animations
-    campaign/ feasibility/ maneuvers/ envs/ interop/   studies, independent of each other
+    campaign/ feasibility/ maneuvers/ envs/ interop/ identify/   studies, independent of each
+                 other
     reproduce/   the seed chapter's reproduction (uses the studies)
     cli/         the ``auvtrack`` command, one module per command
     data/        the shipped scenarios, specs, vehicles and environment tasks
