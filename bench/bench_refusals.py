@@ -23,11 +23,11 @@ import argparse
 import contextlib
 import io
 import json
-import math
 import os
 import tempfile
-import time
 from pathlib import Path
+
+from bench_kernel import best_of  # bench/ is on the path of a script run from it
 
 SPEC = """
 name = "refusal"
@@ -51,15 +51,6 @@ initial.psi_deg = {dist = "normal", mean = 30.0, std = 10.0}
 
 def load() -> str:
     return f"{os.getloadavg()[0]:.2f}"
-
-
-def best_of(fn, repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def quiet_main(argv) -> int:

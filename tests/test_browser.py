@@ -79,6 +79,17 @@ class DevTools:
                 return reply.get("result", {})
             self.events.append(reply)
 
+    def page(self, width: int, height: int) -> str:
+        """A new blank page of ``width`` x ``height`` CSS pixels, its Page, Runtime, Log and
+        Network events on; returns its session id."""
+        target = self.call("Target.createTarget", url="about:blank")["targetId"]
+        session = self.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        for domain in ("Page", "Runtime", "Log", "Network"):
+            self.call(f"{domain}.enable", session)
+        self.call("Emulation.setDeviceMetricsOverride", session, width=width, height=height,
+                  deviceScaleFactor=1, mobile=False)
+        return session
+
     def wait_for(self, method: str, timeout: float = 30.0) -> dict:
         for e in self.events:
             if e.get("method") == method:
@@ -130,12 +141,7 @@ def test_report_loads_in_chromium_cleanly(report):
     with tempfile.TemporaryDirectory() as profile:
         cdp = DevTools(profile)
         try:
-            target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
-            session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-            for domain in ("Page", "Runtime", "Log", "Network"):
-                cdp.call(f"{domain}.enable", session)
-            cdp.call("Emulation.setDeviceMetricsOverride", session, width=1200, height=1100,
-                     deviceScaleFactor=1, mobile=False)
+            session = cdp.page(width=1200, height=1100)
             cdp.call("Page.navigate", session, url=report.as_uri())
             cdp.wait_for("Page.loadEventFired")
             sizes = cdp.call("Runtime.evaluate", session, expression=IMAGES, awaitPromise=True,

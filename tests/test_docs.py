@@ -369,12 +369,7 @@ def browse(site: Path, pages: list[str], search: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as profile:
         cdp = DevTools(profile)
         try:
-            target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
-            session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-            for domain in ("Page", "Runtime", "Log", "Network"):
-                cdp.call(f"{domain}.enable", session)
-            cdp.call("Emulation.setDeviceMetricsOverride", session, width=1280, height=900,
-                     deviceScaleFactor=1, mobile=False)
+            session = cdp.page(width=1280, height=900)
             for name in pages:
                 cdp.events.clear()
                 cdp.call("Page.navigate", session, url=(site / name).as_uri())
