@@ -12,7 +12,6 @@ Usage: python bench/bench_python_law.py [--quick]
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -33,13 +32,12 @@ class ScalarComputedTorque:
 
     def __call__(self, t, meas, ref, act):
         lam, u = self.lam, self.u
-        psi, r, v = math.radians(meas.psi_deg), math.radians(meas.r_deg_per_T), meas.v_U
+        psi, r, v = meas.psi_rad, meas.r_rad_per_T, meas.v_U
         mu = (ref.yddot_d_U_per_T - 2 * lam * (meas.ydot_U - ref.ydot_d_U)
               - lam * lam * (meas.y_L - ref.y_d_L))
-        nu = math.radians(ref.psiddot_d_deg_per_T2
-                          - 2 * lam * (meas.r_deg_per_T - ref.psidot_d_deg_per_T)
-                          - lam * lam * (meas.psi_deg - ref.psi_d_deg))
-        sway = ((mu + v * r * math.sin(psi)) / math.cos(psi) - u * r - self.a11 * u * v
+        nu = (ref.psiddot_d_rad_per_T2 - 2 * lam * (r - ref.psidot_d_rad_per_T)
+              - lam * lam * (psi - ref.psi_d_rad))
+        sway = ((mu + v * r * meas.sin_psi) / meas.cos_psi - u * r - self.a11 * u * v
                 - self.a12 * u * r)
         yaw = nu - self.a21 * u * v - self.a22 * u * r
         g = self.g

@@ -7,7 +7,7 @@
 that train_policy.py writes (the file named by the environment variable
 ``AUVTRACK_POLICY``, default ``policy/policy.json``). The law rebuilds the first nine
 entries of the observation of ``auvtrack.envs`` (errors, their rates and the reference's
-terms, in L, U, rad and T) from the measurement and the reference in their user units and
+terms, in L, U, rad and T) from the measurement and the reference (in the same units) and
 commands
 
     rudders = clip(K obs + k0, -1, 1) x limit_deg     (stern, bow; deg)
@@ -17,7 +17,6 @@ with K (2 x 9) and k0 (2) the trained gains and limit_deg the scenario's rudder 
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
@@ -25,7 +24,6 @@ import numpy as np
 
 POLICY_FILE = "policy/policy.json"
 OBS_BOUND = 100.0  # the environment clips each scaled entry to +-100 (auvtrack.envs.task)
-RAD = math.pi / 180.0
 
 
 class LearnedPolicy:
@@ -50,10 +48,9 @@ class LearnedPolicy:
     def observation(m, ref) -> np.ndarray:
         """The environment's obs[:9] from a Measurement and a reference sample."""
         obs = np.array([m.y_L - ref.y_d_L, m.ydot_U - ref.ydot_d_U,
-                        (m.psi_deg - ref.psi_d_deg) * RAD,
-                        (m.r_deg_per_T - ref.psidot_d_deg_per_T) * RAD,
-                        ref.ydot_d_U, ref.yddot_d_U_per_T, ref.psi_d_deg * RAD,
-                        ref.psidot_d_deg_per_T * RAD, ref.psiddot_d_deg_per_T2 * RAD])
+                        m.psi_rad - ref.psi_d_rad, m.r_rad_per_T - ref.psidot_d_rad_per_T,
+                        ref.ydot_d_U, ref.yddot_d_U_per_T, ref.psi_d_rad,
+                        ref.psidot_d_rad_per_T, ref.psiddot_d_rad_per_T2])
         return np.clip(obs, -OBS_BOUND, OBS_BOUND)
 
     def __call__(self, t_T, measurement, reference, actuators):

@@ -1,27 +1,38 @@
-"""A user's control law through auvtrack's public interface: computed torque (seed §3.2)."""
+"""A user's control law through auvtrack's public contract: computed torque (seed §3.2)."""
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
-import numpy as np
+from auvtrack import Coefficients, Controller, Kernels, kernel
 
-from auvtrack.control.laws import Controller, Kernels, kernel
-from auvtrack.model.vehicle import Coefficients
+
+class Params(NamedTuple):
+    """The design model (Eqs. 21-22: a, b, u in U) and the servo gains (1/T)."""
+
+    a11: float
+    a12: float
+    a21: float
+    a22: float
+    b11: float
+    b12: float
+    b21: float
+    b22: float
+    u_U: float
+    lam_y: float
+    lam_psi: float
 
 
 @kernel
-def command(t, meas, ref, cp, cs):
+def command(m, r, p, s):
     """Servo laws μ, ν of §3.2, then Eqs. (28)-(29) solved for the rudders (deg)."""
-    x, y, psi, v, r, ydot, cos_psi, sin_psi = meas[0], meas[1], meas[2], meas[3], meas[4], \
-        meas[5], meas[6], meas[7]
-    y_d, ydot_d, yddot_d, psi_d, psidot_d, psiddot_d = ref[0], ref[1], ref[2], ref[3], \
-        ref[4], ref[5]
-    a11, a12, a21, a22, b11, b12, b21, b22, u, lam_y, lam_psi = cp[0], cp[1], cp[2], cp[3], \
-        cp[4], cp[5], cp[6], cp[7], cp[8], cp[9], cp[10]
-    mu = yddot_d - 2 * lam_y * (ydot - ydot_d) - lam_y ** 2 * (y - y_d)
-    nu = psiddot_d - 2 * lam_psi * (r - psidot_d) - lam_psi ** 2 * (psi - psi_d)
-    sway = (mu + v * r * sin_psi) / cos_psi - u * r - a11 * u * v - a12 * u * r
-    yaw = nu - a21 * u * v - a22 * u * r
-    det = (b11 * b22 - b12 * b21) * u * u
-    return (b22 * sway - b12 * yaw) / det, (b11 * yaw - b21 * sway) / det
+    mu = (r.yddot_d_U_per_T - 2 * p.lam_y * (m.ydot_U - r.ydot_d_U)
+          - p.lam_y ** 2 * (m.y_L - r.y_d_L))
+    nu = (r.psiddot_d_rad_per_T2 - 2 * p.lam_psi * (m.r_rad_per_T - r.psidot_d_rad_per_T)
+          - p.lam_psi ** 2 * (m.psi_rad - r.psi_d_rad))
+    u, v, rate = p.u_U, m.v_U, m.r_rad_per_T
+    sway = (mu + v * rate * m.sin_psi) / m.cos_psi - u * rate - p.a11 * u * v - p.a12 * u * rate
+    yaw = nu - p.a21 * u * v - p.a22 * u * rate
+    det = (p.b11 * p.b22 - p.b12 * p.b21) * u * u
+    return (p.b22 * sway - p.b12 * yaw) / det, (p.b11 * yaw - p.b21 * sway) / det
 
 
 @dataclass(frozen=True)
@@ -29,8 +40,9 @@ class MyComputedTorque(Controller):
     lam: tuple[float, float] = (5.0, 5.0)
     design: Coefficients = field(default_factory=Coefficients)
 
+    Params = Params
     kernels = Kernels(command)  # state_rate and post_step: none (a law without state)
 
     def params(self):
         m = self.design.model_matrices()
-        return np.array([*m["a"].ravel(), *m["b"].ravel(), self.design.u, *self.lam])
+        return Params(*m["a"].ravel(), *m["b"].ravel(), self.design.u, *self.lam)

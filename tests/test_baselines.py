@@ -10,6 +10,7 @@ import scipy.linalg
 import twins
 from auvtrack.model.actuators import Rudders
 from auvtrack.control.baselines import LQR, PID, cruise_linearization
+from auvtrack.control.contract import Measurement, ReferenceSample
 from auvtrack.schema import ConfigError
 from auvtrack.model.disturbances import StepDisturbance
 from auvtrack.model.references import SumOfSines
@@ -25,9 +26,11 @@ def _closed_loop_rate(law, z):
     command, zero reference, at z = [y, ψ, v, r] (x = 0: nothing depends on it)."""
     y, psi, v, r = z
     c = Coefficients()
-    meas = np.array([0.0, y, psi, v, r, c.u * math.sin(psi) + v * math.cos(psi),
-                     math.cos(psi), math.sin(psi)])
-    stern, bow = law.kernels.command(0.0, meas, np.zeros(6), law.params(), np.zeros(0))
+    meas = Measurement(t_T=0.0, x_L=0.0, y_L=y, psi_rad=psi, v_U=v, r_rad_per_T=r,
+                       ydot_U=c.u * math.sin(psi) + v * math.cos(psi),
+                       cos_psi=math.cos(psi), sin_psi=math.sin(psi))
+    zero_reference = ReferenceSample(*[0.0] * len(ReferenceSample._fields))
+    stern, bow = law.kernels.command(meas, zero_reference, law.params(), np.zeros(0))
     values = {n: getattr(c, n) for n in c.__dataclass_fields__}
     ds, _ = twins.plant(values, 0.0, np.array([0.0, y, psi, v, r]), stern, bow)
     return ds[1:]

@@ -1,41 +1,35 @@
-"""The compiled kernels' disk cache, in fresh processes: a user's law is found again (no
-recompilation), a changed helper invalidates the cache, and NUMBA_DISABLE_JIT=1 runs the
-loop as plain Python (for debugging a law), tracking as the closed form says. Evidence
-from numba's own counters (``dispatcher.stats``), not from timings."""
+"""The compiled loop's disk cache, in fresh processes: compiled once for every law, found
+again by a new process whatever law it runs, compiled again when a helper or a constant of
+another module of ``core`` changes, and NUMBA_DISABLE_JIT=1 runs the loop as plain Python
+(for debugging a law), tracking as the closed form says. Evidence from numba's own counters
+(``dispatcher.stats``), not from timings."""
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# Computed torque as a user's own law class: the built-in kernel, its own class (so it is
+# compiled alone, as any user's law).
 USER_LAW = '''
 from dataclasses import dataclass
 from typing import ClassVar
 
-from numba import njit
-
-from auvtrack.control.laws import ComputedTorque, Kernels
+from auvtrack import Kernels
+from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import controllers as kc
-
-
-@njit
-def my_command(t, meas, ref, cp, cs):
-    """Computed torque written by a user, in the user's own module."""
-    ey, eyd, ep, epd = kc.tracking_errors(meas, ref)
-    mu, nu = kc.ct_servo(ref, ey, eyd, ep, epd, cp[kc.CT_LAM1], cp[kc.CT_LAM2])
-    return kc.invert_model(mu, nu, meas, cp)
 
 
 @dataclass(frozen=True)
 class MyLaw(ComputedTorque):
-    kernels: ClassVar[Kernels] = Kernels(my_command, kc.no_state_rate, kc.no_post_step)
+    kind: ClassVar[str] = "mylaw:MyLaw"
+    kernels: ClassVar[Kernels] = Kernels(kc.ct_command)
 '''
 
 RUN = '''
@@ -47,7 +41,7 @@ from auvtrack.model.actuators import Rudders
 law = ComputedTorque() if sys.argv[1:] == ["builtin"] else __import__("mylaw").MyLaw()
 r = simulate(Scenario(controller=law, rudders=Rudders(limit_deg=math.inf),
                       settings=Settings(t_final=0.05, save_every=10)))
-st = getattr(sim.advance, "stats", None)  # None: NUMBA_DISABLE_JIT (a plain function)
+st = getattr(sim.GENERIC_LOOP.single, "stats", None)  # None: NUMBA_DISABLE_JIT
 print(json.dumps({"hits": st and sum(st.cache_hits.values()),
                   "misses": st and sum(st.cache_misses.values()), "compiled": st is not None,
                   "y": r.plant_states[-1, 1], "psi": r.plant_states[-1, 2],
@@ -55,22 +49,29 @@ print(json.dumps({"hits": st and sum(st.cache_hits.values()),
 '''
 
 
-def run(tmp, src, env_extra=None, *args):
-    env = dict(os.environ, PYTHONPATH=f"{src}{os.pathsep}{tmp}",
-               NUMBA_CACHE_DIR=str(tmp / "cache"), **(env_extra or {}))
+def run(tmp, src, cache, env_extra=None, *args):
+    env = dict(os.environ, PYTHONPATH=f"{src}{os.pathsep}{tmp}", **(env_extra or {}))
+    if cache is not None:  # else the package's own cache
+        env["AUVTRACK_CACHE_DIR"] = str(cache)
     out = subprocess.run([sys.executable, "-c", RUN, *args], env=env, capture_output=True,
                          text=True, cwd=tmp, timeout=900)
     assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
 
 
-def test_a_users_law_loads_from_the_cache_in_a_new_process(tmp_path):
+def test_the_loop_compiles_once_for_every_law_and_loads_in_a_new_process(tmp_path):
+    """The package's cache: the built-in law's process compiles the loop or loads it (and
+    says so, once, only when it compiles); a user's law in the next process loads it (no
+    miss, nothing said) and gives the built-in law's numbers bit for bit."""
+    from auvtrack.core import COMPILE_NOTICE
+
     (tmp_path / "mylaw.py").write_text(USER_LAW)
-    first = run(tmp_path, ROOT / "src")
-    second = run(tmp_path, ROOT / "src")
-    assert first["misses"] >= 1  # compiled (empty cache)
-    assert second["misses"] == 0 and second["hits"] >= 1  # loaded, not recompiled
-    assert second["y"] == first["y"] and second["verdict"] == "stable"
+    first, err1 = run(tmp_path, ROOT / "src", None, None, "builtin")
+    second, err2 = run(tmp_path, ROOT / "src", None)
+    assert err1.count(COMPILE_NOTICE) == (1 if first["misses"] else 0), err1
+    assert second["misses"] == 0 and second["hits"] >= 1 and COMPILE_NOTICE not in err2, err2
+    assert (second["y"], second["psi"]) == (first["y"], first["psi"])
+    assert second["verdict"] == "stable"
 
 
 def test_disable_jit_runs_the_loop_in_python_and_it_tracks_as_eq_8_says(tmp_path):
@@ -86,51 +87,127 @@ def test_disable_jit_runs_the_loop_in_python_and_it_tracks_as_eq_8_says(tmp_path
     psi = math.cos(2.0 * t) + closed_form(psi0 - 1.0, 0.0, lam, t)
     (tmp_path / "mylaw.py").write_text(USER_LAW)
     for law in ("builtin", "user"):
-        plain = run(tmp_path, ROOT / "src", {"NUMBA_DISABLE_JIT": "1"}, law)
+        plain, _ = run(tmp_path, ROOT / "src", tmp_path / "cache", {"NUMBA_DISABLE_JIT": "1"},
+                       law)
         assert not plain["compiled"] and plain["verdict"] == "stable"
         assert abs(plain["y"] - y) < 1e-10 and abs(plain["psi"] - psi) < 1e-10, (law, plain)
 
 
-@pytest.mark.slow
-def test_a_changed_helper_invalidates_the_cache(tmp_path):
-    """core/vehicle.py is inlined into the kernel of core/sim.py: editing it must recompile
-    the kernel (numba alone checks only sim.py), and the next process hits again."""
+SHIFT = '''
+import json, math
+from auvtrack.core import sim
+from auvtrack.engine.simulate import Scenario, Settings, simulate
+from auvtrack.model.actuators import Rudders
+from auvtrack.model.references import Sine, SumOfSines
+a = float(__import__("sys").argv[1])
+sc = Scenario(reference=SumOfSines(y=(Sine(amplitude=a, omega=1.0),),
+                                   psi=(Sine(amplitude_rad=a / 4, omega=2.0),)),
+              rudders=Rudders(limit_deg=math.inf), settings=Settings(t_final=0.05))
+st = sim.GENERIC_LOOP.single.stats
+t = simulate(sc).table()
+print(json.dumps({"y_d": [t["y_d_L"][-1].item(), t["psi_d_deg"][-1].item()],
+                  "misses": sum(st.cache_misses.values())}))
+'''
+
+
+def shifted(src, cache, amplitude):
+    env = dict(os.environ, PYTHONPATH=str(src))
+    if cache is not None:
+        env["AUVTRACK_CACHE_DIR"] = str(cache)
+    out = subprocess.run([sys.executable, "-c", SHIFT, str(amplitude)], env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+TABLE = '''
+import json, math
+import numpy as np
+from auvtrack.core import sim
+from auvtrack.engine.simulate import Scenario, Settings
+from auvtrack.engine.batch import stack_inputs
+from auvtrack.model.references import Sine, SumOfSines
+a = float(__import__("sys").argv[1])
+sc = Scenario(reference=SumOfSines(y=(Sine(amplitude=a, omega=1.0),),
+                                   psi=(Sine(amplitude_rad=a / 4, omega=2.0),)),
+              settings=Settings(t_final=0.05))
+table = np.empty((51, 3, 6))
+sim.reference_table(stack_inputs([sc.kernel_inputs()]), 0, sc.step_settings(), 0, 50, table)
+print(json.dumps({"y_d": table[-1, 2].tolist(),
+                  "misses": sum(sim.reference_table.stats.cache_misses.values())}))
+'''
+
+
+def tabled(src, cache, amplitude):
+    env = dict(os.environ, PYTHONPATH=str(src), AUVTRACK_CACHE_DIR=str(cache))
+    out = subprocess.run([sys.executable, "-c", TABLE, str(amplitude)], env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _scale_amplitudes(src):
+    """Edit core/reference.py's helper to scale every amplitude by a new constant, 2."""
+    helper = src / "auvtrack" / "core" / "reference.py"
+    text = helper.read_text()
+    assert "        a = sines[ch, k, 0]\n" in text
+    helper.write_text(text.replace("        a = sines[ch, k, 0]\n",
+                                   "        a = AMPLITUDE_SCALE * sines[ch, k, 0]\n")
+                      + "\nAMPLITUDE_SCALE = 2.0\n")
+
+
+def _copy_package(tmp_path):
     src = tmp_path / "src"
     shutil.copytree(ROOT / "src" / "auvtrack", src / "auvtrack",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    (tmp_path / "mylaw.py").write_text(USER_LAW)
-    run(tmp_path, src)
-    assert run(tmp_path, src)["misses"] == 0
-    helper = src / "auvtrack" / "core" / "vehicle.py"
-    helper.write_text(helper.read_text() + "\n# a changed helper\n")
-    assert run(tmp_path, src)["misses"] >= 1
-    assert run(tmp_path, src)["misses"] == 0
+    return src
 
 
-def test_the_compile_is_announced_once_and_a_cache_hit_says_nothing(tmp_path):
-    """The Python API in a fresh process: the notice once on stderr when the kernels
-    compile (empty cache), nothing when the next process loads them from the cache."""
-    from auvtrack.core import COMPILE_NOTICE
+def test_an_edited_helper_and_constant_of_another_module_recompile_a_kernel(tmp_path):
+    """A cached kernel of core/sim.py (``reference_table``) inlines the reference helpers of
+    core/reference.py. In a copy of the package: run it (compiled into a cache), then
+    edit the helper there to scale every amplitude by a new module constant, 2: the next
+    process compiles again and gives exactly the reference of doubled amplitudes (numba
+    alone checks only sim.py, and would have loaded the stale kernel)."""
+    src = _copy_package(tmp_path)
+    cache = tmp_path / "cache"
+    before = tabled(src, cache, 1.5)
+    again = tabled(src, cache, 1.5)
+    assert before["misses"] >= 1 and again["misses"] == 0  # the cache works at all
+    _scale_amplitudes(src)
+    after = tabled(src, cache, 1.5)
+    doubled = tabled(ROOT / "src", tmp_path / "main-cache", 3.0)
+    assert after["misses"] >= 1
+    assert after["y_d"] == doubled["y_d"] != before["y_d"]
 
-    code = ("from auvtrack.engine.simulate import Scenario, Settings, simulate; "
-            "simulate(Scenario(settings=Settings(t_final=0.05)))")
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
-    errs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, timeout=900, check=True).stderr for _ in range(2)]
-    assert errs[0].count(COMPILE_NOTICE) == 1, errs[0]
-    assert COMPILE_NOTICE not in errs[1], errs[1]
+
+@pytest.mark.slow
+def test_an_edited_helper_and_constant_of_another_module_give_the_new_result(tmp_path):
+    """The loop of core/sim.py inlines the reference helpers of core/reference.py. In a copy
+    of the package: run (the loop compiled into a cache), then edit the helper there to
+    scale every amplitude by a new module constant, 2: the next process compiles again
+    and gives exactly the reference of doubled amplitudes, as the unedited package computes
+    it (numba alone checks only sim.py, and would have loaded the stale loop)."""
+    src = _copy_package(tmp_path)
+    cache = tmp_path / "cache"
+    before = shifted(src, cache, 1.5)
+    assert before["misses"] >= 1
+    _scale_amplitudes(src)
+    after = shifted(src, cache, 1.5)
+    doubled = shifted(ROOT / "src", None, 3.0)  # the package's own cache
+    assert after["misses"] >= 1
+    assert after["y_d"] == doubled["y_d"] != before["y_d"]
 
 
-def test_a_batch_calls_the_rk4_loop_its_single_runs_compiled(tmp_path):
-    """simulate, then simulate_batch of the same law, in a fresh process with an empty
-    cache: one compiled ``_steps`` serves both (a second signature would compile the loop
-    again, ~20 s, on every law's first batch)."""
+def test_a_batch_and_a_single_run_call_one_compiled_rk4_loop(tmp_path):
+    """simulate, then simulate_batch of the same law: the batch's rows call the very
+    ``_steps`` the single run compiled (one signature), so the numbers agree by construction."""
     code = ("import json; from auvtrack.engine.simulate import Scenario, Settings, simulate; "
             "from auvtrack.engine.batch import simulate_batch; from auvtrack.core import sim; "
             "sc = Scenario(settings=Settings(t_final=0.05)); simulate(sc); "
             "simulate_batch([sc, sc], workers=1); "
-            "print(json.dumps([str(s) for s in sim._steps.overloads]))")
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path))
+            "print(json.dumps([str(s) for s in sim.GENERIC_LOOP.single.overloads]))")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          timeout=900, check=True).stdout
     assert len(json.loads(out.strip().splitlines()[-1])) == 1
@@ -158,7 +235,7 @@ def test_every_command_that_compiles_announces_it(tmp_path):
     }
     for name, argv in commands.items():
         env = dict(os.environ, PYTHONPATH=str(ROOT / "src"),
-                   NUMBA_CACHE_DIR=str(tmp_path / f"cache-{name}"))
+                   AUVTRACK_CACHE_DIR=str(tmp_path / f"cache-{name}"))
         for warm in (False, True):
             p = subprocess.run([sys.executable, "-m", "auvtrack", *argv], env=env, cwd=tmp_path,
                                capture_output=True, text=True, timeout=900)
@@ -166,69 +243,3 @@ def test_every_command_that_compiles_announces_it(tmp_path):
             assert p.stderr.count(COMPILE_NOTICE) == (0 if warm else 1), (name, warm, p.stderr)
             if "--out" in argv:  # the second run writes its results afresh
                 shutil.rmtree(argv[argv.index("--out") + 1], ignore_errors=True)
-
-
-HELPERS = '''
-from numba import njit
-
-SCALE = {scale}
-
-
-@njit
-def scaled(x):
-    return SCALE * x
-'''
-
-LAW_WITH_HELPER = '''
-from dataclasses import dataclass
-from typing import ClassVar
-
-from numba import njit
-
-import helpers
-from auvtrack.control.laws import ComputedTorque, Kernels
-from auvtrack.core import controllers as kc
-
-
-@njit
-def my_command(t, meas, ref, cp, cs):
-    """Computed torque with its rudder commands scaled by a helper and a constant of
-    another module."""
-    ey, eyd, ep, epd = kc.tracking_errors(meas, ref)
-    mu, nu = kc.ct_servo(ref, ey, eyd, ep, epd, cp[kc.CT_LAM1], cp[kc.CT_LAM2])
-    stern, bow = kc.invert_model(mu, nu, meas, cp)
-    return helpers.scaled(stern), helpers.SCALE * bow
-
-
-@dataclass(frozen=True)
-class MyLaw(ComputedTorque):
-    kernels: ClassVar[Kernels] = Kernels(my_command, kc.no_state_rate, kc.no_post_step)
-'''
-
-
-@pytest.mark.slow
-def test_a_helper_edited_in_another_module_is_compiled_again(tmp_path):
-    """What numba compiles into a law includes a helper of another module and that module's
-    constant: editing the constant recompiles (the result is that of an empty cache), and a
-    process that cannot import the law's modules still runs a built-in law on that cache."""
-    (tmp_path / "mylaw.py").write_text(LAW_WITH_HELPER)
-    (tmp_path / "helpers.py").write_text(HELPERS.format(scale=1.0))
-    full = run(tmp_path, ROOT / "src")
-    builtin = run(tmp_path, ROOT / "src", None, "builtin")
-    assert full["y"] == builtin["y"]  # scale 1: the built-in law, bit for bit
-    (tmp_path / "helpers.py").write_text(HELPERS.format(scale=0.5))
-    edited = run(tmp_path, ROOT / "src")
-    assert edited["misses"] >= 1 and edited["y"] != full["y"]
-    fresh_dir = tmp_path / "fresh"
-    fresh_dir.mkdir()
-    for name in ("mylaw.py", "helpers.py"):
-        shutil.copy(tmp_path / name, fresh_dir / name)
-    assert run(fresh_dir, ROOT / "src")["y"] == edited["y"]  # an empty cache agrees
-    # The shared cache index now names mylaw's modules; elsewhere they cannot be imported.
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
-    out = subprocess.run([sys.executable, "-c", RUN, "builtin"], env=env, capture_output=True,
-                         text=True, cwd=elsewhere, timeout=900)
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout.strip().splitlines()[-1])["y"] == builtin["y"]

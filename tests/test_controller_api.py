@@ -13,6 +13,7 @@ import math
 import re
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -20,8 +21,8 @@ import pytest
 from auvtrack.engine.batch import simulate_batch
 from auvtrack.cli import main
 from auvtrack.schema import ConfigError
-from auvtrack.control.laws import (BUILTIN, MEASUREMENT, REFERENCE, Controller, Kernels,
-                                  controller_class, kernel)
+from auvtrack import Measurement, ReferenceSample
+from auvtrack.control.laws import BUILTIN, Controller, Kernels, controller_class, kernel
 from auvtrack.core import controllers as kc
 from auvtrack.core import reference as kr
 from auvtrack.config.scenarios import load_scenario
@@ -73,9 +74,12 @@ def _agree(a, b, tol=1e-12):
     assert a.verdict == b.verdict == "stable"
 
 
-def test_layouts_match_the_kernels():
-    assert MEASUREMENT.index("cos_psi") == kc.MCOS and MEASUREMENT.index("ydot_U") == kc.MYDOT
-    assert len(MEASUREMENT) == kc.N_MEAS and len(REFERENCE) == kr.N_REF
+def test_the_named_fields_match_the_loops_arrays():
+    """A law's Measurement and ReferenceSample name the loop's arrays after t_T, in order."""
+    m, r = Measurement._fields, ReferenceSample._fields
+    assert m[0] == r[0] == "t_T"
+    assert m.index("cos_psi") - 1 == kc.MCOS and m.index("ydot_U") - 1 == kc.MYDOT
+    assert len(m) - 1 == kc.N_MEAS and len(r) - 1 == kr.N_REF
 
 
 def test_readme_example_is_the_tested_module():
@@ -200,29 +204,36 @@ initial.y = {{dist = "normal", mean = 0.0, std = 0.2}}
 
 
 @kernel
-def _zero_command(t, meas, ref, cp, cs):
+def _zero_command(m, r, p, s):
     return 0.0, 0.0
+
+
+class _NoParams(NamedTuple):
+    pass
 
 
 @dataclasses.dataclass(frozen=True)
 class _BadState(Controller):
-    kernels = Kernels(_zero_command)
+    Params = _NoParams
+    kernels = Kernels(_zero_command, _zero_command)
     state_names = ("a",)
 
     def params(self):
-        return np.zeros(1)
+        return _NoParams()
 
     def initial_state(self, y0, ydot0, psi0, r0):
         return np.zeros(2)
 
 
 class _NotDataclass(Controller):
+    Params = _NoParams
     kernels = Kernels(_zero_command)
 
 
 @dataclasses.dataclass(frozen=True)
 class _NotCompiled(Controller):
-    kernels = Kernels(lambda t, meas, ref, cp, cs: (0.0, 0.0))
+    Params = _NoParams
+    kernels = Kernels(lambda m, r, p, s: (0.0, 0.0))
 
 
 def test_kind_errors_are_one_line(tmp_path, monkeypatch):

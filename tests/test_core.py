@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 import twins
 from auvtrack.model.actuators import Rudders
+from auvtrack.control.contract import Measurement
 from auvtrack.control.laws import (AdaptiveComputedTorque, ComputedTorque, SlidingMode,
                                   SPRWarning, parameter_functions)
 from auvtrack.core import controllers as kc
@@ -108,7 +109,8 @@ def test_parameterized_law_equals_eqs_30_31():
     worst = 0.0
     for _ in range(200):
         psi, v, r, mu, nu = rng.uniform(-1.2, 1.2), *rng.normal(0, 0.5, 2), *rng.normal(0, 3, 2)
-        meas = np.array([0, 0, psi, v, r, 0, math.cos(psi), math.sin(psi)])
+        meas = Measurement(t_T=0.0, x_L=0.0, y_L=0.0, psi_rad=psi, v_U=v, r_rad_per_T=r,
+                           ydot_U=0.0, cos_psi=math.cos(psi), sin_psi=math.sin(psi))
         direct = np.array(kc.invert_model(mu, nu, meas, cp))
         param = np.array(kc.parameterized_law(p, mu, nu, math.cos(psi), math.sin(psi), v, r))
         worst = max(worst, np.max(np.abs(direct - param)) / (1 + np.max(np.abs(direct))))

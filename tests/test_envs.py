@@ -256,7 +256,7 @@ def test_policy_search_improves_on_the_zero_policy():
     assert learned.mean() > zero.mean() + 150.0
     # The same policy as a plain-Python law (examples/learned_policy.py, what `auvtrack run
     # --python-law` flies), scored with the environment's reward: the environment's returns
-    # (the law's inputs make a deg -> rad round trip, a few ulp each).
+    # (the environment rounds its observation to float32, the law does not: 1e-8 measured).
     task, scenarios = tp.evaluation_scenarios(4)
     saving = dataclasses.replace(task.base.settings, save_every=task.hold_steps)
     law = tp.LearnedPolicy(theta[:, :tp.N_FEATURES], theta[:, tp.N_FEATURES])

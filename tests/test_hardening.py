@@ -248,36 +248,42 @@ def test_json_stdout_is_json_alone_when_user_code_prints(capsys, laws, target):
 CONTROLLERS = '''\
 import sys
 from dataclasses import dataclass
-from typing import ClassVar
-import numpy as np
+from typing import ClassVar, NamedTuple
 from auvtrack import Controller, Kernels, kernel
 
+class Params(NamedTuple):
+    gain: float
+
 @kernel
-def zero_command(t, meas, ref, cp, cs):
+def zero_command(m, r, p, s):
     return 0.0, 0.0
 
 @kernel
-def mistyped_command(t, meas, ref, cp, cs):
-    return "x" + 1.0, 0.0
+def mistyped_command(m, r, p, s):
+    return "x" + p.gain, 0.0
 
 @dataclass(frozen=True)
 class ParamsRaise(Controller):
+    Params: ClassVar[type] = Params
     kernels: ClassVar[Kernels] = Kernels(zero_command)
     def params(self):
         raise RuntimeError("no parameters")
 
 @dataclass(frozen=True)
 class ParamsExit(Controller):
+    Params: ClassVar[type] = Params
     kernels: ClassVar[Kernels] = Kernels(zero_command)
     def params(self):
         sys.exit(7)
 
 @dataclass(frozen=True)
 class Mistyped(Controller):
+    Params: ClassVar[type] = Params
     kernels: ClassVar[Kernels] = Kernels(mistyped_command)
     def params(self):
-        return np.zeros(1)
+        return Params(1.0)
 '''
+MISTYPED_LINE = CONTROLLERS.splitlines().index('    return "x" + p.gain, 0.0') + 1
 
 
 @pytest.fixture
@@ -309,7 +315,8 @@ def test_kernel_numba_cannot_type_is_one_line_naming_it(capsys, controllers):
     argv = ["run", "--scenario", "seed-ct", "--set",
             'controller={kind = "user_controllers:Mistyped"}', "--set", "settings.t_final=0.5"]
     code, out, err = cli(capsys, *argv)
-    line = one_line_error(code, err, "mistyped_command", "user_controllers.py:13", "--debug")
+    line = one_line_error(code, err, "mistyped_command", f"user_controllers.py:{MISTYPED_LINE}",
+                          "--debug")
     assert "add(" in line
     code = main(["--debug", *argv])
     full = capsys.readouterr().err

@@ -17,33 +17,33 @@ from auvtrack.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 
 HELPERS = '''
-from auvtrack.control.laws import kernel
+from auvtrack import kernel
 from auvtrack.core import controllers as kc
 
 
 @kernel
-def servo(ref, ey, eyd, ep, epd, lam1, lam2):
-    return kc.ct_servo(ref, ey, eyd, ep, epd, lam1, lam2)
+def servo(r, ey, eyd, ep, epd, lam_y, lam_psi):
+    return kc.ct_servo(r, ey, eyd, ep, epd, lam_y, lam_psi)
 '''
 
 KERNELS = '''
-from auvtrack.control.laws import kernel
+from auvtrack import kernel
 from auvtrack.core import controllers as kc
 from fp_helpers import servo
 
 
 @kernel
-def command(t, meas, ref, cp, cs):
-    ey, eyd, ep, epd = kc.tracking_errors(meas, ref)
-    mu, nu = servo(ref, ey, eyd, ep, epd, cp[kc.CT_LAM1], cp[kc.CT_LAM2])
-    return kc.invert_model(mu, nu, meas, cp)
+def command(m, r, p, s):
+    ey, eyd, ep, epd = kc.tracking_errors(m, r)
+    mu, nu = servo(r, ey, eyd, ep, epd, p.lam_y, p.lam_psi)
+    return kc.invert_model(mu, nu, m, p)
 '''
 
 LAW = '''
 from dataclasses import dataclass
 from typing import ClassVar
 
-from auvtrack.control.laws import ComputedTorque, Kernels
+from auvtrack import ComputedTorque, Kernels
 from fp_kernels import command
 
 SCALE = {scale}
@@ -57,8 +57,7 @@ class ScaledCT(ComputedTorque):
 
     def params(self):
         p = super().params()
-        p[-2:] *= SCALE
-        return p
+        return p._replace(lam_y=p.lam_y * SCALE, lam_psi=p.lam_psi * SCALE)
 '''
 
 SPEC = '''

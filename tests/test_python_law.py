@@ -29,12 +29,11 @@ class PythonComputedTorque:
     def __call__(self, t, meas, ref, act):
         self.calls += 1
         (l1, l2), u = self.lam, self.u
-        psi, r = math.radians(meas.psi_deg), math.radians(meas.r_deg_per_T)
-        v = meas.v_U
+        psi, r, v = meas.psi_rad, meas.r_rad_per_T, meas.v_U
         mu = (ref.yddot_d_U_per_T - 2 * l1 * (meas.ydot_U - ref.ydot_d_U)
               - l1 * l1 * (meas.y_L - ref.y_d_L))
-        nu = math.radians(ref.psiddot_d_deg_per_T2 - 2 * l2 * (meas.r_deg_per_T - ref.psidot_d_deg_per_T)
-                          - l2 * l2 * (meas.psi_deg - ref.psi_d_deg))
+        nu = (ref.psiddot_d_rad_per_T2 - 2 * l2 * (r - ref.psidot_d_rad_per_T)
+              - l2 * l2 * (psi - ref.psi_d_rad))
         sway = (mu + v * r * math.sin(psi)) / math.cos(psi) - u * r - self.a[0] @ [u * v, u * r]
         yaw = nu - self.a[1] @ [u * v, u * r]
         return np.linalg.solve(self.b * u * u, [sway, yaw])
@@ -120,7 +119,7 @@ def test_python_law_sees_rudder_positions_preview_and_time():
     assert isinstance(act, Actuators) and act.limit_deg == 20.0
     want = sc.reference.evaluate([t, t + 0.5])
     np.testing.assert_allclose(ahead.y_d_L, want[:, 0], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(ahead.psi_d_deg, np.degrees(want[:, 3]), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ahead.psi_d_rad, want[:, 3], rtol=0, atol=1e-15)
     assert ref.y_d_L == ahead.y_d_L[0] and ref.now.t_T == t
     # the servo slews at 60 °/T toward the saturated ±20°: at t = 0.15 it is at 9°
     assert act.delta_s_deg == pytest.approx(9.0, abs=1e-9)
@@ -166,12 +165,11 @@ class CT:
 
     def __call__(self, t, meas, ref, act):
         (l1, l2), u = self.lam, self.u
-        psi, r, v = math.radians(meas.psi_deg), math.radians(meas.r_deg_per_T), meas.v_U
+        psi, r, v = meas.psi_rad, meas.r_rad_per_T, meas.v_U
         mu = (ref.yddot_d_U_per_T - 2 * l1 * (meas.ydot_U - ref.ydot_d_U)
               - l1 * l1 * (meas.y_L - ref.y_d_L))
-        nu = math.radians(ref.psiddot_d_deg_per_T2
-                          - 2 * l2 * (meas.r_deg_per_T - ref.psidot_d_deg_per_T)
-                          - l2 * l2 * (meas.psi_deg - ref.psi_d_deg))
+        nu = (ref.psiddot_d_rad_per_T2 - 2 * l2 * (r - ref.psidot_d_rad_per_T)
+              - l2 * l2 * (psi - ref.psi_d_rad))
         sway = (mu + v * r * math.sin(psi)) / math.cos(psi) - u * r - self.a[0] @ [u * v, u * r]
         yaw = nu - self.a[1] @ [u * v, u * r]
         return np.linalg.solve(self.b * u * u, [sway, yaw])

@@ -17,6 +17,7 @@ from auvtrack.model import shaping
 from auvtrack.schema import ConfigError
 from auvtrack.model.references import ShapedReference, Shaping, SumOfSines, Waypoints
 from auvtrack.reproduce.inverse import SteadyState, table2_reference
+from auvtrack.control.contract import Measurement
 from auvtrack.control.laws import ComputedTorque
 from auvtrack.core import controllers as kc
 from auvtrack.config.scenarios import load_scenario
@@ -37,8 +38,8 @@ def builtin(name, **rudders):
 
 def rudders_from_law_deg(c, psi, v, r, mu, nu):
     """Eqs. (30)-(31): the compiled law's model inversion at (ψ, v, r) for ÿ = μ, ψ̈ = ν."""
-    meas = np.zeros(kc.N_MEAS)
-    meas[kc.MV], meas[kc.MR], meas[kc.MCOS], meas[kc.MSIN] = v, r, math.cos(psi), math.sin(psi)
+    meas = Measurement(t_T=0.0, x_L=0.0, y_L=0.0, psi_rad=psi, v_U=v, r_rad_per_T=r,
+                       ydot_U=0.0, cos_psi=math.cos(psi), sin_psi=math.sin(psi))
     return kc.invert_model(mu, nu, meas, ComputedTorque(design=c).params())
 
 

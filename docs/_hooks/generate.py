@@ -548,13 +548,15 @@ def campaign_signals() -> str:
 
 
 def law_layouts() -> str:
-    from auvtrack.control.laws import MEASUREMENT, REFERENCE
+    """The fields a law reads: ``m`` (Measurement) and ``r`` (ReferenceSample)."""
+    from auvtrack.control.contract import Measurement, ReferenceSample
 
-    lines = ["| index | `meas` (`MEASUREMENT`) | `ref` (`REFERENCE`) |", "| --- | --- | --- |"]
-    for i in range(max(len(MEASUREMENT), len(REFERENCE))):
-        m = f"`{MEASUREMENT[i]}`" if i < len(MEASUREMENT) else ""
-        r = f"`{REFERENCE[i]}`" if i < len(REFERENCE) else ""
-        lines.append(f"| {i} | {m} | {r} |")
+    meas, ref = Measurement._fields, ReferenceSample._fields
+    lines = ["| `m` (`Measurement`) | `r` (`ReferenceSample`) |", "| --- | --- |"]
+    for i in range(max(len(meas), len(ref))):
+        m = f"`m.{meas[i]}`" if i < len(meas) else ""
+        r = f"`r.{ref[i]}`" if i < len(ref) else ""
+        lines.append(f"| {m} | {r} |")
     return "\n".join(lines)
 
 

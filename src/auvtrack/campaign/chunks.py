@@ -33,16 +33,15 @@ import inspect
 import json
 import sys
 import sysconfig
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from auvtrack.config import provenance
 from auvtrack.core import global_names, sim as core
+from auvtrack.engine.loops import choose
 from auvtrack.core.reference import N_REF
 from auvtrack.engine.simulate import (_REF_SCALE, _STATE_SCALE, REFERENCE_COLUMNS, RUDDER_COLUMNS,
                         STATE_COLUMNS, KernelInputs, PieceSizer, Scenario, Settings,
@@ -105,7 +104,7 @@ def run_stacked(first: Scenario, k: KernelInputs, save_every: int,
     settings, as ``BatchSimulation.run`` advances a group: runs in the batch engine's fixed
     shuffled order (load balance), in pieces of about ``PIECE_SECONDS`` (Ctrl-C is
     honoured between them)."""
-    kernels, cfg = group_key(first, save_every)
+    (law_class, _), cfg = group_key(first, save_every)
     n = int(k.run_id.size)
     order = np.asarray(balanced(list(range(n))), np.int64)
     k = KernelInputs(*(np.ascontiguousarray(np.asarray(f)[order]) for f in k))
@@ -114,16 +113,18 @@ def run_stacked(first: Scenario, k: KernelInputs, save_every: int,
     st = allocate_states(n, n_cs)
     core.init_batch(k, st, np.arange(n))
     no_hold = np.zeros(n, np.bool_), np.zeros((n, 2))
+    scratch = np.empty((n, core.N_SCRATCH))
+    loop = choose(law_class, "auto", n * cfg.n_steps)
     with numba_threads(workers) as threads:
         sizer = PieceSizer(work_per_step=n / threads)
         while True:
             rows = np.flatnonzero(st.counters[:, core.C_DONE] == 0)
             if not rows.size:
                 break
-            with warnings.catch_warnings():  # numba's note on kernel arguments, at compilation
-                warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
-                sizer.timed(lambda m: core.advance_batch(*kernels, k, cfg, st, out, rows, m,
-                                                         *no_hold), sizer.steps)
+            run_rows, law = loop.entry("rows", k, cfg, st, out, rows, 1, *no_hold, scratch,
+                                       core.NO_TABLE, 0, np.zeros(rows.size, np.bool_))
+            sizer.timed(lambda m: core.advance_batch(run_rows, law, k, cfg, st, out, rows, m,
+                                                     *no_hold, scratch), sizer.steps)
     back = np.empty(n, np.int64)
     back[order] = np.arange(n)
     saved = (out.x[back], out.extra[back], st.counters[back, core.C_SAVED]) \

@@ -121,7 +121,15 @@ def _numba_failure(error: BaseException, debug: bool) -> _CompileError | None:
     """One line for numba's (many-line) error on a kernel it cannot compile: the user's
     function and line it points at and the first line saying why; None if not numba's."""
     numba_errors = sys.modules.get("numba.core.errors")
-    if numba_errors is None or not isinstance(error, numba_errors.NumbaError):
+    if numba_errors is None:
+        return None
+    cause = getattr(error, "__cause__", None)
+    if isinstance(cause, numba_errors.NumbaError) and not isinstance(
+            error, numba_errors.NumbaError):  # a law's: already one line (control.contract)
+        hint = "" if debug else " (auvtrack --debug shows numba's full message)"
+        return _CompileError(f"{error}{hint}",
+                             re.sub(r"\x1b\[[0-9;]*m", "", str(cause)) if debug else "")
+    if not isinstance(error, numba_errors.NumbaError):
         return None
     text = re.sub(r"\x1b\[[0-9;]*m", "", str(error))
     package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -13,7 +13,8 @@ from typing import ClassVar
 import numpy as np
 
 from auvtrack.schema import check, positive
-from auvtrack.control.laws import Controller, Kernels, _design_pack
+from auvtrack.control.laws import (DESIGN_FIELDS, Controller, Kernels, design_params,
+                                   params_type)
 from auvtrack.core import baselines as core
 from auvtrack.model.vehicle import Coefficients
 
@@ -54,6 +55,12 @@ def _lqr_gains(q, r, design):
     return np.asarray(k), np.asarray(e)
 
 
+LQRParams = params_type("LQRParams", *DESIGN_FIELDS, "k_s_y", "k_s_psi", "k_s_v", "k_s_r",
+                        "k_b_y", "k_b_psi", "k_b_v", "k_b_r")
+PIDParams = params_type("PIDParams", *DESIGN_FIELDS, "kp_y", "kp_psi", "ki_y", "ki_psi", "kd_y",
+                        "kd_psi", "windup_limit_deg", "anti_windup")
+
+
 @dataclass(frozen=True)
 class LQR(Controller):
     """LQR on the sway/yaw error dynamics with feedforward from model inversion.
@@ -73,6 +80,7 @@ class LQR(Controller):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "lqr"
+    Params: ClassVar[type] = LQRParams
     kernels: ClassVar[Kernels] = Kernels(core.lqr_command)
 
     def __post_init__(self):
@@ -88,11 +96,9 @@ class LQR(Controller):
         """(K (2×4), closed-loop eigenvalues of A - BK) as python-control's ``lqr`` gives them."""
         return _lqr_gains(self.q, self.r, self.design)
 
-    def params(self) -> np.ndarray:
+    def params(self):
         k, _ = self.design_gains()
-        out = np.array(_design_pack(self.design) + list(k.ravel()))
-        assert out.size == core.LQR_NPARAM
-        return out
+        return self.Params(*design_params(self.design).values(), *map(float, k.ravel()))
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,7 @@ class PID(Controller):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "pid"
+    Params: ClassVar[type] = PIDParams
     kernels: ClassVar[Kernels] = Kernels(core.pid_command, core.pid_state_rate)
     state_names: ClassVar[tuple[str, ...]] = ("integral_error_y_L_T", "integral_error_psi_rad_T")
 
@@ -142,12 +149,9 @@ class PID(Controller):
         return tuple(np.roots([1.0, kd, kp, ki]) if ki else np.roots([1.0, kd, kp])
                      for kp, ki, kd in zip(self.kp, self.ki, self.kd))
 
-    def params(self) -> np.ndarray:
-        out = np.array(_design_pack(self.design) + [*self.kp, *self.ki, *self.kd,
-                                                     self.windup_limit_deg,
-                                                     1.0 if self.anti_windup else 0.0])
-        assert out.size == core.PID_NPARAM
-        return out
+    def params(self):
+        return self.Params(*design_params(self.design).values(), *self.kp, *self.ki, *self.kd,
+                           self.windup_limit_deg, 1.0 if self.anti_windup else 0.0)
 
     def initial_state(self, y0, ydot0, psi0, r0) -> np.ndarray:
         return np.zeros(core.PID_NSTATE)

@@ -16,12 +16,21 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from auvtrack.schema import check, positive
-from auvtrack.control.laws import Controller, Kernels
+from auvtrack.control.laws import Controller, Kernels, params_type
 from auvtrack.core import heading as core
 from auvtrack.model.vehicle import Coefficients
 
 # Rudder allocations (w_s, w_b) of the combined rudder δ.
 ALLOCATIONS = {"stern": (1.0, 0.0), "bow": (0.0, 1.0), "opposed": (1.0, -1.0)}
+
+
+HEAD_FIELDS = ("a21", "a22", "bw", "u_U")  # the design model's yaw row, bw = b21 w_s + b22 w_b
+HeadingComputedTorqueParams = params_type("HeadingComputedTorqueParams", *HEAD_FIELDS,
+                                          "lam_psi", "w_s", "w_b")
+HeadingPIDParams = params_type("HeadingPIDParams", *HEAD_FIELDS, "kp", "ki", "kd", "w_s", "w_b",
+                               "windup_limit_deg", "anti_windup")
+HeadingLQRParams = params_type("HeadingLQRParams", *HEAD_FIELDS, "k_psi", "k_v", "k_r", "w_s",
+                               "w_b")
 
 
 @dataclass(frozen=True)
@@ -45,10 +54,12 @@ class _HeadingLaw(Controller):
         ws, wb = self.allocation
         return float(b[1, 0] * ws + b[1, 1] * wb)
 
-    def _design_head(self) -> list[float]:
-        """[a21, a22, b21 w_s + b22 w_b, u] of the design model."""
+    def _design_head(self) -> dict[str, float]:
+        """a21, a22, bw = b21 w_s + b22 w_b, u of the design model, and the allocation."""
         a = self.design.model_matrices()["a"]
-        return [a[1, 0], a[1, 1], self.yaw_effectiveness(), self.design.u]
+        ws, wb = self.allocation
+        return dict(a21=float(a[1, 0]), a22=float(a[1, 1]), bw=self.yaw_effectiveness(),
+                    u_U=float(self.design.u), w_s=float(ws), w_b=float(wb))
 
 
 @dataclass(frozen=True)
@@ -61,16 +72,15 @@ class HeadingComputedTorque(_HeadingLaw):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "heading_computed_torque"
+    Params: ClassVar[type] = HeadingComputedTorqueParams
     kernels: ClassVar[Kernels] = Kernels(core.heading_ct_command)
 
     def __post_init__(self):
         positive("lambda", self.lam)
         self._check_rudder()
 
-    def params(self) -> np.ndarray:
-        out = np.array([*self._design_head(), self.lam, *self.allocation])
-        assert out.size == core.HD_NPARAM
-        return out
+    def params(self):
+        return self.Params(**self._design_head(), lam_psi=self.lam)
 
 
 @dataclass(frozen=True)
@@ -92,6 +102,7 @@ class HeadingPID(_HeadingLaw):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "heading_pid"
+    Params: ClassVar[type] = HeadingPIDParams
     kernels: ClassVar[Kernels] = Kernels(core.heading_pid_command, core.heading_pid_state_rate)
     state_names: ClassVar[tuple[str, ...]] = ("integral_error_psi_rad_T",)
 
@@ -104,11 +115,10 @@ class HeadingPID(_HeadingLaw):
               f"kd·kp > ki, got {self.kd * self.kp:g} <= {self.ki:g})")
         self._check_rudder()
 
-    def params(self) -> np.ndarray:
-        out = np.array([*self._design_head(), self.kp, self.ki, self.kd, *self.allocation,
-                        self.windup_limit_deg, 1.0 if self.anti_windup else 0.0])
-        assert out.size == core.HP_NPARAM
-        return out
+    def params(self):
+        return self.Params(**self._design_head(), kp=self.kp, ki=self.ki, kd=self.kd,
+                           windup_limit_deg=self.windup_limit_deg,
+                           anti_windup=1.0 if self.anti_windup else 0.0)
 
     def initial_state(self, y0, ydot0, psi0, r0) -> np.ndarray:
         return np.zeros(core.HP_NSTATE)
@@ -156,6 +166,7 @@ class HeadingLQR(_HeadingLaw):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "heading_lqr"
+    Params: ClassVar[type] = HeadingLQRParams
     kernels: ClassVar[Kernels] = Kernels(core.heading_lqr_command)
 
     def __post_init__(self):
@@ -171,8 +182,6 @@ class HeadingLQR(_HeadingLaw):
         """(K (1×3), closed-loop eigenvalues of A - BK) as python-control's ``lqr`` gives them."""
         return _heading_lqr_gains(tuple(self.q), self.r, self.design, self.allocation)
 
-    def params(self) -> np.ndarray:
-        k, _ = self.design_gains()
-        out = np.array([*self._design_head(), *k.ravel(), *self.allocation])
-        assert out.size == core.HL_NPARAM
-        return out
+    def params(self):
+        k_psi, k_v, k_r = map(float, self.design_gains()[0].ravel())
+        return self.Params(**self._design_head(), k_psi=k_psi, k_v=k_v, k_r=k_r)

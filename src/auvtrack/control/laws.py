@@ -1,75 +1,30 @@
-"""Control laws: the public interface, the registry, and the seed's three laws.
+"""The registry of control laws and the seed's three laws.
 
-Writing a law
--------------
-A control law is a frozen dataclass deriving from :class:`Controller` (its configuration:
-gains, design model, validated in ``__post_init__``) plus compiled functions named in the
-class attribute ``kernels = Kernels(command, state_rate, post_step)``. The built-in laws
-use exactly this interface. A subclass must provide:
-
-``kernels``
-    :class:`Kernels` of ``@kernel``-compiled functions (``numba.njit`` works too, but only
-    ``kernel`` lets the simulator's compiled loop be found again in the disk cache by a
-    new process). ``state_rate`` and ``post_step`` default to "no controller state".
-
-    ``command(t, meas, ref, cp, cs) -> (stern_deg, bow_deg)``
-        The rudder command in degrees (the unit of Eqs. 21-22) at time ``t`` (T).
-    ``state_rate(t, meas, ref, cp, cs, ydd, psidd, dcs)``
-        Writes d(cs)/dt into ``dcs`` (every entry: ``dcs`` is not zeroed for you).
-        ``ydd``, ``psidd`` are the plant's true ÿ (U/T) and ψ̈ (rad/T²), for laws that
-        assume measured accelerations (the adaptive law's W).
-    ``post_step(cp, cs)``
-        Modifies ``cs`` in place after every integrator step (a projection).
-
-    ``meas`` is :data:`MEASUREMENT` (float64, 8 entries), ``ref`` is :data:`REFERENCE`
-    (6 entries), ``cp`` the array :meth:`params` returned, ``cs`` the controller state
-    (:meth:`initial_state` at t = 0). The functions must be pure: the same inputs give the
-    same outputs, nothing is kept between calls except through ``cs``, and ``meas``,
-    ``ref``, ``cp`` are read only. The simulator calls ``command`` and ``state_rate`` in
-    every RK4 stage (at t, t + dt/2 twice, t + dt), so that states are integrated to fourth
-    order; with ``settings.control_period`` the command is computed at the sampling instants
-    only and held, while ``state_rate`` is still evaluated in every stage. The batch engine
-    advances blocks of runs together and evaluates the law run by run, each run with its
-    own ``cp`` and ``cs`` rows: a law sees one run at a time and must not assume an order
-    of calls between runs.
-``params(self) -> ndarray``
-    The parameters packed into a 1-D float64 array (the layout is the law's own).
-``initial_state(self, y0, ydot0, psi0, r0) -> ndarray``
-    The controller state at t = 0 from the first measurement (L, U, rad, rad/T); a 1-D
-    float64 array of ``len(state_names)`` entries (default: empty, no state).
-``state_names``
-    Names of the controller-state entries (units in the names), the columns of
-    ``Result.table()``.
-
-Non-finite parameters or initial states are refused when the scenario is packed. A law is
-named in a scenario file by ``[controller] kind``: a built-in name (:data:`BUILTIN`), a
-name registered by an installed package in the ``auvtrack.controllers`` entry-point group
-(``name = "package.module:Class"``), or ``"package.module:Class"`` itself. Its other keys
-are the dataclass's fields, checked like every other table.
+A law is written through the contract of :mod:`auvtrack.control.contract` (its numbered
+template); the built-in laws here and in ``baselines`` and ``heading`` are written exactly
+so. A law is named in a scenario file by ``[controller] kind``: a built-in name
+(:data:`BUILTIN`), a name registered by an installed package in the ``auvtrack.controllers``
+entry-point group (``name = "package.module:Class"``), or ``"package.module:Class"`` itself.
+Its other keys are the dataclass's fields, checked like every other table.
 """
 from __future__ import annotations
 
-import dataclasses
-import functools
 import importlib
 import importlib.metadata
 import itertools
 import warnings
 from dataclasses import dataclass, field
 from collections.abc import Mapping
-from typing import Callable, ClassVar, Literal, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 
 from auvtrack.schema import ConfigError, check, positive
 from auvtrack.core import controllers as core
-from auvtrack.core import jit
+from auvtrack.control.contract import (Controller, Kernels, Measurement,  # noqa: F401
+                                       ReferenceSample, check_class, check_law, kernel)
 from auvtrack.model.vehicle import COEFFICIENT_NAMES, Coefficients
 
-# Layouts of the compiled functions' ``meas`` and ``ref`` arrays (index = position).
-MEASUREMENT = ("x_L", "y_L", "psi_rad", "v_U", "r_rad_per_T", "ydot_U", "cos_psi", "sin_psi")
-REFERENCE = ("y_d_L", "ydot_d_U", "yddot_d_U_per_T", "psi_d_rad", "psidot_d_rad_per_T",
-             "psiddot_d_rad_per_T2")
 ENTRY_POINT_GROUP = "auvtrack.controllers"
 BUILTIN = {"computed_torque": "auvtrack.control.laws:ComputedTorque",
            "adaptive": "auvtrack.control.laws:AdaptiveComputedTorque",
@@ -81,33 +36,23 @@ BUILTIN = {"computed_torque": "auvtrack.control.laws:ComputedTorque",
            "heading_lqr": "auvtrack.control.heading:HeadingLQR"}
 
 
-def kernel(fn=None, **options):
-    """Compile a control-law function (numba, inlined into the simulator's loop, cached on
-    disk under an identity that is the same in every process)."""
-    if fn is None:
-        return functools.partial(kernel, **options)
-    return jit(fn, **{"inline": "always", **options})
-
-
-no_state_rate = core.no_state_rate
-no_post_step = core.no_post_step
-
-
-class Kernels(NamedTuple):
-    """The compiled functions of a law (signatures in the module docstring)."""
-
-    command: Callable
-    state_rate: Callable = no_state_rate
-    post_step: Callable = no_post_step
-
-
 class SPRWarning(UserWarning):
     """The adaptive gains violate the strictly-positive-real condition of §2.2."""
 
 
-def _design_pack(design: Coefficients) -> list[float]:
-    """[a11, a12, a21, a22, G11, G12, G21, G22, u] with G = b⁻¹/u² (see ``invert_model``)."""
-    return list(_cached(_design_model, design))
+# The design model's numbers in the parameters of the laws that invert it (``invert_model``):
+# a11..a22 of Eqs. (21)-(22), g = b⁻¹/u², the forward speed (U).
+DESIGN_FIELDS = ("a11", "a12", "a21", "a22", "g11", "g12", "g21", "g22", "u_U")
+
+
+def params_type(name: str, *fields: str) -> type:
+    """A law's ``Params``: a NamedTuple of the float fields ``fields``."""
+    return NamedTuple(name, [(f, float) for f in fields])
+
+
+def design_params(design: Coefficients) -> dict[str, float]:
+    """The :data:`DESIGN_FIELDS` of a design model, by name."""
+    return dict(zip(DESIGN_FIELDS, _cached(_design_model, design)))
 
 
 # A law's design model is the same for every run of a campaign: its numbers are computed
@@ -136,62 +81,6 @@ def _design_model(d: Coefficients) -> tuple[float, ...]:
 def _parameters(d: Coefficients) -> tuple[float, ...]:
     m = d.model_matrices()
     return tuple(core.parameter_functions(*m["a"].ravel(), *m["b"].ravel(), d.u))
-
-
-def _checked_array(method, what: str):
-    @functools.wraps(method)
-    def wrapper(self, *args):
-        name = type(self).__name__
-        try:
-            out = np.asarray(method(self, *args), dtype=np.float64)
-        except KeyboardInterrupt:
-            raise
-        except BaseException as e:  # the law's own code: sys.exit and BaseException too
-            if isinstance(e, SystemExit):
-                did = f"called sys.exit({e.code!r})"
-            else:
-                did = f"raised {type(e).__name__}" + (f": {str(e).splitlines()[0]}"
-                                                      if str(e).strip() else "")
-            raise ConfigError(f"controller {self.kind!r}: {name}.{what}() {did}") from None
-        check(out.ndim == 1, f"{name}.{what} must return a 1-D array, got shape {out.shape}")
-        check(bool(np.all(np.isfinite(out))), f"{name}.{what} holds a non-finite value")
-        if what == "initial_state":
-            check(out.size == len(self.state_names), f"{name}.initial_state has {out.size} "
-                  f"entries but state_names names {len(self.state_names)}")
-        return out
-    return wrapper
-
-
-class Controller:
-    """Base class of every control law; see the module docstring for what a subclass
-    provides. ``kind`` defaults to the class's import path ``module:Class``."""
-
-    kind: ClassVar[str]
-    kernels: ClassVar[Kernels]
-    state_names: ClassVar[tuple[str, ...]] = ()
-
-    def __init_subclass__(cls, **kwargs):
-        super().__init_subclass__(**kwargs)
-        if "kind" not in cls.__dict__:
-            cls.kind = f"{cls.__module__}:{cls.__qualname__}"
-        for name in ("params", "initial_state"):
-            if name in cls.__dict__:
-                setattr(cls, name, _checked_array(cls.__dict__[name], name))
-
-    def params(self) -> np.ndarray:
-        raise NotImplementedError(f"{type(self).__name__} must define params()")
-
-    def initial_state(self, y0: float, ydot0: float, psi0: float, r0: float) -> np.ndarray:
-        """Controller state at t = 0 given the first measurement (L, U, rad, rad/T)."""
-        return np.zeros(0)
-
-    def initial_states(self, y0: np.ndarray, ydot0: np.ndarray, psi0: np.ndarray,
-                       r0: np.ndarray) -> np.ndarray:
-        """:meth:`initial_state` of n runs (arrays of n first measurements) as an (n, k)
-        array; a law may compute it at once, the same numbers (here: run by run)."""
-        rows = [self.initial_state(*a) for a in zip(*(np.asarray(v, dtype=float).tolist()
-                                                      for v in (y0, ydot0, psi0, r0)))]
-        return np.array(rows, dtype=np.float64).reshape(len(rows), len(self.state_names))
 
 
 # --- the registry ---------------------------------------------------------------------
@@ -226,30 +115,6 @@ def _import_target(target: str, where: str):
     return obj
 
 
-def _is_compiled(fn) -> bool:
-    from numba.core.config import DISABLE_JIT
-    from numba.core.dispatcher import Dispatcher
-
-    return isinstance(fn, Dispatcher) or (DISABLE_JIT and callable(fn))
-
-
-def check_law(cls, where: str = "controller") -> type[Controller]:
-    """``cls`` if it is a usable law class, else ConfigError saying what is missing."""
-    name = getattr(cls, "__name__", repr(cls))
-    if not (isinstance(cls, type) and issubclass(cls, Controller)):
-        raise ConfigError(f"{where}: {name} is not a subclass of auvtrack.control.laws.Controller")
-    if not dataclasses.is_dataclass(cls):
-        raise ConfigError(f"{where}: {name} must be a frozen dataclass (its configuration)")
-    kernels = getattr(cls, "kernels", None)
-    if not isinstance(kernels, Kernels):
-        raise ConfigError(f"{where}: {name}.kernels must be auvtrack.control.laws.Kernels(...)")
-    for fname, fn in zip(Kernels._fields, kernels):
-        if not _is_compiled(fn):
-            raise ConfigError(f"{where}: {name}.kernels.{fname} must be a compiled function "
-                              "(@auvtrack.control.laws.kernel or @numba.njit)")
-    return cls
-
-
 def controller_class(kind, where: str = "controller.kind") -> type[Controller]:
     """The law class a scenario's ``[controller] kind`` names: a built-in, an entry point of
     the ``auvtrack.controllers`` group, or ``'package.module:Class'``. ConfigError (one
@@ -266,7 +131,7 @@ def controller_class(kind, where: str = "controller.kind") -> type[Controller]:
         names = [*BUILTIN, *registered()]
         raise ConfigError(f"{where} must be one of {', '.join(names)} or "
                           f"'package.module:Class', got {kind!r}")
-    return check_law(_import_target(target, f"{where} = {kind!r}"), f"{where} = {kind!r}")
+    return check_class(_import_target(target, f"{where} = {kind!r}"), f"{where} = {kind!r}")
 
 
 class _Builtins(Mapping):
@@ -292,6 +157,16 @@ def _check_gains(name, pair):
         positive(name, v)
 
 
+ComputedTorqueParams = params_type("ComputedTorqueParams", *DESIGN_FIELDS, "lam_y", "lam_psi")
+SlidingModeParams = params_type("SlidingModeParams", *DESIGN_FIELDS, "lam_y", "lam_psi", "k_y",
+                                "k_psi", "phi_y", "phi_psi", "sign_switching")
+AdaptiveParams = params_type(
+    "AdaptiveParams", "lam_y", "lam_psi", "phi_y", "phi_psi",
+    *(f"gamma_{i}" for i in range(1, 9)), *(f"lo_{i}" for i in range(1, 9)),
+    *(f"hi_{i}" for i in range(1, 9)), "acceleration", "filter_bandwidth", "filter_damping",
+    "law")
+
+
 @dataclass(frozen=True)
 class ComputedTorque(Controller):
     """Computed torque, seed §3.2, Eqs. (30)-(31), K_p = λ², K_v = 2λ (Eqs. 5-6)."""
@@ -300,13 +175,14 @@ class ComputedTorque(Controller):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "computed_torque"
+    Params: ClassVar[type] = ComputedTorqueParams
     kernels: ClassVar[Kernels] = Kernels(core.ct_command)
 
     def __post_init__(self):
         _check_gains("lambda", self.lam)
 
-    def params(self) -> np.ndarray:
-        return np.array(_design_pack(self.design) + list(self.lam))
+    def params(self):
+        return self.Params(**design_params(self.design), lam_y=self.lam[0], lam_psi=self.lam[1])
 
 
 @dataclass(frozen=True)
@@ -320,6 +196,7 @@ class SlidingMode(Controller):
     design: Coefficients = field(default_factory=Coefficients)
 
     kind: ClassVar[str] = "sliding"
+    Params: ClassVar[type] = SlidingModeParams
     kernels: ClassVar[Kernels] = Kernels(core.sm_command)
 
     def __post_init__(self):
@@ -327,9 +204,11 @@ class SlidingMode(Controller):
         _check_gains("k", self.k)
         _check_gains("boundary_layer", self.boundary_layer)
 
-    def params(self) -> np.ndarray:
-        return np.array(_design_pack(self.design) + list(self.lam) + list(self.k)
-                        + list(self.boundary_layer) + [1.0 if self.switching == "sgn" else 0.0])
+    def params(self):
+        return self.Params(**design_params(self.design), lam_y=self.lam[0],
+                           lam_psi=self.lam[1], k_y=self.k[0], k_psi=self.k[1],
+                           phi_y=self.boundary_layer[0], phi_psi=self.boundary_layer[1],
+                           sign_switching=1.0 if self.switching == "sgn" else 0.0)
 
     def reaching_time_bound(self, s0: tuple[float, float]) -> tuple[float, float]:
         """Time for |s_i| to fall from |s_i(0)| to Φ_i when ṡ_i = -k_i sgn s_i (exact model)."""
@@ -366,6 +245,7 @@ class AdaptiveComputedTorque(Controller):
     filter_damping: float = 0.7071067811865476
 
     kind: ClassVar[str] = "adaptive"
+    Params: ClassVar[type] = AdaptiveParams
     kernels: ClassVar[Kernels] = Kernels(core.ad_command, core.ad_state_rate, core.ad_post_step)
     state_names: ClassVar[tuple[str, ...]] = tuple(f"p_hat_{i}" for i in range(1, 9)) + (
         "filter_y", "filter_ydot", "filter_psi", "filter_psidot")
@@ -431,14 +311,13 @@ class AdaptiveComputedTorque(Controller):
                            "the Lyapunov proof of Eq. (10) does not apply")
         return out
 
-    def params(self) -> np.ndarray:
+    def params(self):
         lo, hi = self.estimate_box()
         acc = core.ACC_FILTERED if self.acceleration == "filtered" else core.ACC_IDEAL
         law = core.LAW_SEED if self.law == "seed" else core.LAW_LYAPUNOV
-        out = np.concatenate([list(self.lam), list(self.phi), list(self.gamma), lo, hi,
-                              [acc, self.filter_bandwidth, self.filter_damping, law]])
-        assert out.size == core.AD_NPARAM
-        return out
+        return self.Params(*self.lam, *self.phi, *map(float, self.gamma), *map(float, lo),
+                           *map(float, hi), acc, self.filter_bandwidth, self.filter_damping,
+                           law)
 
     def initial_state(self, y0: float, ydot0: float, psi0: float, r0: float) -> np.ndarray:
         """p̂(0), and the acceleration filters in the steady state of a signal moving at

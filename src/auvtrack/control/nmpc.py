@@ -230,14 +230,14 @@ class NMPCLaw:
 
     def __call__(self, t_T, measurement, reference, actuators):
         c = self.config
-        x = np.array([measurement.y_L, math.radians(measurement.psi_deg), measurement.v_U,
-                      math.radians(measurement.r_deg_per_T)])
+        x = np.array([measurement.y_L, measurement.psi_rad, measurement.v_U,
+                      measurement.r_rad_per_T])
         ahead = reference.at(t_T + c.control_period * np.arange(c.horizon_steps + 1))
         self.controller.last_command_deg = np.array([actuators.delta_s_deg,
                                                      actuators.delta_b_deg])
         with deferred_interrupt() as interrupted:
             plan = self.controller.solve(t_T, x, np.asarray(ahead.y_d_L),
-                                         np.radians(ahead.psi_d_deg))
+                                         np.asarray(ahead.psi_d_rad))
         if interrupted():
             raise KeyboardInterrupt
         self.plans.append(plan)

@@ -12,9 +12,11 @@ integrates the plant. ``reset(scenario)`` is called once before the first sample
 scenario being run (the design model a law may use is the user's to choose; the truth is
 ``scenario.vehicle``). The arguments, every number with its unit in its name:
 
-- ``measurement``: :class:`Measurement`, what the sensors read at t (noise included);
-- ``reference``: :class:`ReferenceView`, the desired trajectory at t, and ``reference.at(t)``
-  at any other time(s) — a preview over a horizon, as a model-predictive law needs;
+- ``measurement``: :class:`~auvtrack.control.contract.Measurement`, what the sensors read
+  at t (noise included), the compiled law's, field for field and in the same units;
+- ``reference``: :class:`ReferenceView`, the desired trajectory at t (the fields of
+  :class:`~auvtrack.control.contract.ReferenceSample`), and ``reference.at(t)`` at any other
+  time(s) — a preview over a horizon, as a model-predictive law needs;
 - ``actuators``: :class:`Actuators`, where the rudders are now (after saturation and rate
   limit) and their limits.
 
@@ -31,7 +33,6 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,10 +41,10 @@ from typing import Any, Callable, ClassVar, NamedTuple
 import numpy as np
 
 from auvtrack.schema import ConfigError
+from auvtrack.control.contract import Measurement, ReferenceSample  # noqa: F401 (the law's)
 from auvtrack.control.laws import Controller, Kernels, kernel
 from auvtrack.model.references import Reference
 
-_DEG = 180.0 / math.pi
 DEFAULT_CONTROL_PERIOD = 0.05  # T, when the scenario sets no settings.control_period
 PROGRESS_EVERY_S = 0.25  # at most one progress call per this long (s)
 
@@ -52,35 +53,12 @@ class LawError(TypeError, ValueError):
     """The law broke its contract (a command that is not two finite angles) or raised."""
 
 
-class Measurement(NamedTuple):
-    """The sensors at t_T (noise included, held between samples as the scenario's noise is)."""
-
-    t_T: float
-    x_L: float
-    y_L: float
-    psi_deg: float
-    v_U: float
-    r_deg_per_T: float
-    ydot_U: float
-
-
-class ReferenceSample(NamedTuple):
-    """The desired trajectory and its derivatives (floats, or arrays for arrays of times)."""
-
-    t_T: Any
-    y_d_L: Any
-    ydot_d_U: Any
-    yddot_d_U_per_T: Any
-    psi_d_deg: Any
-    psidot_d_deg_per_T: Any
-    psiddot_d_deg_per_T2: Any
-
-
 def reference_sample(reference: Reference, t) -> ReferenceSample:
-    """``reference`` at time(s) ``t`` (T) in user units (a scalar t gives floats)."""
+    """``reference`` at time(s) ``t`` (T), the fields of a compiled law's (a scalar t gives
+    floats, an array of times arrays)."""
     scalar = np.ndim(t) == 0
     r = reference.evaluate(t)
-    cols = [r[:, 0], r[:, 1], r[:, 2], r[:, 3] * _DEG, r[:, 4] * _DEG, r[:, 5] * _DEG]
+    cols = [r[:, j] for j in range(6)]
     if scalar:
         return ReferenceSample(float(t), *(float(c[0]) for c in cols))
     return ReferenceSample(np.asarray(t, dtype=float), *cols)
@@ -113,8 +91,12 @@ class Actuators(NamedTuple):
 
 
 @kernel
-def _held_elsewhere(t, meas, ref, cp, cs):
+def _held_elsewhere(m, r, p, s):
     return 0.0, 0.0  # never used: the Python law's command is held in every stage
+
+
+class _NoParams(NamedTuple):
+    pass
 
 
 @dataclass(frozen=True)
@@ -132,10 +114,11 @@ class PythonLaw(Controller):
     law: Any = field(default=None, init=False, compare=False, repr=False)
 
     kind: ClassVar[str] = "python"
+    Params: ClassVar[type] = _NoParams
     kernels: ClassVar[Kernels] = Kernels(_held_elsewhere)
 
-    def params(self) -> np.ndarray:
-        return np.zeros(1)
+    def params(self):
+        return _NoParams()
 
     def describe(self) -> str:
         """One line for a report or a figure title."""

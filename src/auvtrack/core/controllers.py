@@ -1,94 +1,69 @@
-"""Tracking laws of seed §3.2-3.4 on plain floats and arrays.
+"""Tracking laws of seed §3.2-3.4, written through the public law contract.
 
-Every controller is three ``@njit`` functions with the same signatures, so the
-simulator kernel is specialised on them without knowing which law it runs:
+Each law is ``command(m, r, p, s)``, and for a law with a state ``state_rate(m, r, p, s,
+ydd, psidd, ds)`` and ``post_step(p, s)`` (``auvtrack.control.contract``): ``m`` the
+measurement and ``r`` the reference by name, ``p`` the law's parameters by name (its
+``Params``), ``s`` its state. Tracking errors follow the seed's Eqs. (26)-(27):
+ỹ = y - y_d, ψ̃ = ψ - ψ_d.
 
-- ``command(t, meas, ref, cp, cs) -> (stern_deg, bow_deg)``
-- ``state_rate(t, meas, ref, cp, cs, ydd, psidd, dcs)``: writes d(cs)/dt into ``dcs``
-- ``post_step(cp, cs)``: projection of the state after an integrator step
-
-``meas`` = [x, y, ψ, v, r, ẏ, cos ψ, sin ψ] (measured; the trigonometry of the measured
-heading is computed once per evaluation), ``ref`` = [y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d],
-``cp`` the law's parameters (layouts below), ``cs`` its state (adaptive estimates).
-Tracking errors follow the seed's Eqs. (26)-(27): ỹ = y - y_d, ψ̃ = ψ - ψ_d.
+The laws that invert the design model read its numbers from ``p``: a11, a12, a21, a22 of
+Eqs. (21)-(22), g11..g22 = b⁻¹/u² and the forward speed u_U (``auvtrack.control.laws``
+computes them).
 """
 import numpy as np
 from auvtrack.core import jit
 
-# Measurement vector layout.
+# The loop's measurement array (the contract's Measurement, after t_T, in this order).
 MX, MY, MPSI, MV, MR, MYDOT, MCOS, MSIN = range(8)
 N_MEAS = 8
 N_SENSED = 6  # channels that carry sensor noise: x, y, ψ, v, r, ẏ
 
-# --- model inversion shared by computed torque and sliding control -------------
-# cp[0:4] = a11 a12 a21 a22 of the design model, cp[4:8] = the inverse of its b matrix
-# divided by u², cp[8] = u (see ``auvtrack.control.laws`` for the packing).
-A11, A12, A21, A22, G11, G12, G21, G22, UD = range(9)
-
 
 @jit(inline="always")
-def invert_model(mu, nu, meas, cp):
+def invert_model(mu, nu, m, p):
     """Rudders that give ÿ = μ and ψ̈ = ν on the design model: Eqs. (30)-(31).
 
     Eq. (28) solved for the rudders; in the printed (30)-(31) the ``v`` inside the
-    b12/b11 brackets is the servo signal ν and ``u ψ̇`` is u r. With G = b⁻¹/u² packed
-    in ``cp``, δs = G11 A + G12 B and δb = G21 A + G22 B, A and B the braces of (30)-(31).
+    b12/b11 brackets is the servo signal ν and ``u ψ̇`` is u r. With G = b⁻¹/u² in ``p``,
+    δs = g11 A + g12 B and δb = g21 A + g22 B, A and B the braces of (30)-(31).
     """
-    v, r, c = meas[MV], meas[MR], meas[MCOS]
-    u = cp[UD]
-    a_rhs = (mu + v * r * meas[MSIN]) / c - u * r - cp[A11] * u * v - cp[A12] * u * r
-    b_rhs = nu - cp[A21] * u * v - cp[A22] * u * r
-    return cp[G11] * a_rhs + cp[G12] * b_rhs, cp[G21] * a_rhs + cp[G22] * b_rhs
+    v, r, c = m.v_U, m.r_rad_per_T, m.cos_psi
+    u = p.u_U
+    a_rhs = (mu + v * r * m.sin_psi) / c - u * r - p.a11 * u * v - p.a12 * u * r
+    b_rhs = nu - p.a21 * u * v - p.a22 * u * r
+    return p.g11 * a_rhs + p.g12 * b_rhs, p.g21 * a_rhs + p.g22 * b_rhs
 
 
 @jit(inline="always")
-def tracking_errors(meas, ref):
+def tracking_errors(m, r):
     """(ỹ, dỹ/dt, ψ̃, dψ̃/dt), Eqs. (26)-(27)."""
-    return (meas[MY] - ref[0], meas[MYDOT] - ref[1],
-            meas[MPSI] - ref[3], meas[MR] - ref[4])
-
-
-@jit(inline="always")
-def no_state_rate(t, meas, ref, cp, cs, ydd, psidd, dcs):
-    pass
-
-
-@jit(inline="always")
-def no_post_step(cp, cs):
-    pass
+    return (m.y_L - r.y_d_L, m.ydot_U - r.ydot_d_U,
+            m.psi_rad - r.psi_d_rad, m.r_rad_per_T - r.psidot_d_rad_per_T)
 
 
 # --- computed torque, §3.2 ------------------------------------------------------
-# cp = [a11..a22, G11..G22, u, λ1, λ2]
-CT_LAM1, CT_LAM2 = 9, 10
-CT_NPARAM = 11
-
 
 @jit(inline="always")
-def ct_servo(ref, ey, eyd, ep, epd, lam1, lam2):
+def ct_servo(r, ey, eyd, ep, epd, lam1, lam2):
     """Servo laws μ, ν of §3.2 (Eq. 4 with K_p = λ², K_v = 2λ, Eqs. 5-6).
 
     Eq. (4) is printed without its dots: u = q̈_d + K_v dq̃/dt + K_p q̃ with q̃ = q_d - q;
     with the seed's §3.2 sign (ỹ = y - y_d) the gains change sign.
     """
-    mu = ref[2] - 2.0 * lam1 * eyd - lam1 * lam1 * ey
-    nu = ref[5] - 2.0 * lam2 * epd - lam2 * lam2 * ep
+    mu = r.yddot_d_U_per_T - 2.0 * lam1 * eyd - lam1 * lam1 * ey
+    nu = r.psiddot_d_rad_per_T2 - 2.0 * lam2 * epd - lam2 * lam2 * ep
     return mu, nu
 
 
 @jit(inline="always")
-def ct_command(t, meas, ref, cp, cs):
+def ct_command(m, r, p, s):
     """Computed torque, Eqs. (30)-(31) with the servo laws of §3.2."""
-    ey, eyd, ep, epd = tracking_errors(meas, ref)
-    mu, nu = ct_servo(ref, ey, eyd, ep, epd, cp[CT_LAM1], cp[CT_LAM2])
-    return invert_model(mu, nu, meas, cp)
+    ey, eyd, ep, epd = tracking_errors(m, r)
+    mu, nu = ct_servo(r, ey, eyd, ep, epd, p.lam_y, p.lam_psi)
+    return invert_model(mu, nu, m, p)
 
 
 # --- sliding ("suction") control, §3.4 ------------------------------------------
-# cp = [a11..a22, G11..G22, u, λ1, λ2, k1, k2, Φ1, Φ2, switching (0 sat, 1 sgn)]
-SM_LAM1, SM_LAM2, SM_K1, SM_K2, SM_PHI1, SM_PHI2, SM_SWITCH = range(9, 16)
-SM_NPARAM = 16
-
 
 @jit(inline="always")
 def switching(s, phi, use_sign):
@@ -100,7 +75,7 @@ def switching(s, phi, use_sign):
 
 
 @jit(inline="always")
-def sm_command(t, meas, ref, cp, cs):
+def sm_command(m, r, p, s):
     """U = B⁻¹(N̈_r - A X - K sat(S/Φ)) of §3.4.
 
     N̈_r = N̈_d - λ dÑ/dt (the printed "ẏ_r = ẏ_d - λ1 ẏ" lost its tilde), and the
@@ -108,27 +83,21 @@ def sm_command(t, meas, ref, cp, cs):
     Dividing the first row by cos ψ shows U is Eqs. (30)-(31) with the servo
     μ = ÿ_d - λ1 dỹ/dt - k1 sat(s1/Φ1), ν likewise, which is how it is computed.
     """
-    ey, eyd, ep, epd = tracking_errors(meas, ref)
-    s1 = eyd + cp[SM_LAM1] * ey  # sliding surfaces s_i = dÑ_i/dt + λ_i Ñ_i (tildes lost in print)
-    s2 = epd + cp[SM_LAM2] * ep
-    use_sign = cp[SM_SWITCH] != 0.0
-    mu = ref[2] - cp[SM_LAM1] * eyd - cp[SM_K1] * switching(s1, cp[SM_PHI1], use_sign)
-    nu = ref[5] - cp[SM_LAM2] * epd - cp[SM_K2] * switching(s2, cp[SM_PHI2], use_sign)
-    return invert_model(mu, nu, meas, cp)
+    ey, eyd, ep, epd = tracking_errors(m, r)
+    s1 = eyd + p.lam_y * ey  # sliding surfaces s_i = dÑ_i/dt + λ_i Ñ_i (tildes lost in print)
+    s2 = epd + p.lam_psi * ep
+    use_sign = p.sign_switching != 0.0
+    mu = r.yddot_d_U_per_T - p.lam_y * eyd - p.k_y * switching(s1, p.phi_y, use_sign)
+    nu = r.psiddot_d_rad_per_T2 - p.lam_psi * epd - p.k_psi * switching(s2, p.phi_psi, use_sign)
+    return invert_model(mu, nu, m, p)
 
 
 # --- adaptive computed torque, §3.3 ---------------------------------------------
-# cp = [λ1, λ2, φ1, φ2, γ1..γ8, lo1..lo8, hi1..hi8, acceleration source, ω_f, ζ_f, law]
-AD_LAM1, AD_LAM2, AD_PHI1, AD_PHI2 = range(4)
-AD_GAMMA = 4
-AD_LO = 12
-AD_HI = 20
-AD_ACC, AD_WF, AD_ZF, AD_LAW = 28, 29, 30, 31
-AD_NPARAM = 32
 ACC_IDEAL, ACC_FILTERED = 0.0, 1.0
 LAW_LYAPUNOV, LAW_SEED = 0.0, 1.0
-# cs = [p̂1..p̂8, filter states z_y, ż_y, z_ψ, ż_ψ]
+# s = [p̂1..p̂8, filter states z_y, ż_y, z_ψ, ż_ψ]
 AD_NSTATE = 12
+FY, FYDOT, FPSI, FPSIDOT = range(8, 12)
 
 
 @jit(inline="always")
@@ -163,11 +132,11 @@ def parameterized_law(p, mu, nu, cos_psi, sin_psi, v, r):
 
 
 @jit(inline="always")
-def ad_command(t, meas, ref, cp, cs):
-    """Adaptive computed torque, Eqs. (34)-(35) with the estimates p̂ = cs[0:8]."""
-    ey, eyd, ep, epd = tracking_errors(meas, ref)
-    mu, nu = ct_servo(ref, ey, eyd, ep, epd, cp[AD_LAM1], cp[AD_LAM2])
-    return parameterized_law(cs, mu, nu, meas[MCOS], meas[MSIN], meas[MV], meas[MR])
+def ad_command(m, r, p, s):
+    """Adaptive computed torque, Eqs. (34)-(35) with the estimates p̂ = s[0:8]."""
+    ey, eyd, ep, epd = tracking_errors(m, r)
+    mu, nu = ct_servo(r, ey, eyd, ep, epd, p.lam_y, p.lam_psi)
+    return parameterized_law(s, mu, nu, m.cos_psi, m.sin_psi, m.v_U, m.r_rad_per_T)
 
 
 @jit(inline="always")
@@ -192,42 +161,55 @@ def hhat_inv_t_times(p, z1, z2):
 
 
 @jit(inline="always")
-def ad_state_rate(t, meas, ref, cp, cs, ydd, psidd, dcs):
+def ad_state_rate(m, r, p, s, ydd, psidd, ds):
     """Adaptation law Eq. (10): dP̂/dt = Γ Wᵀ Ĥ⁻ᵀ D Y, with Y = dÑ/dt + Φ Ñ.
 
     The error dynamics are  d²Ñ + K_v dÑ + K_p Ñ = D Ĥ⁻¹ W P̃  with D = diag(cos ψ, 1),
     because e's first entry is divided by cos ψ (Eq. 37). Carrying D through the
     Lyapunov derivative (Eqs. 13-14) gives the law above, for which V of Eq. (12)
-    never increases. ``law = LAW_SEED`` uses the printed law (D = I) instead.
+    never increases. ``p.law = LAW_SEED`` uses the printed law (D = I) instead.
     The accelerations come from the plant (ideal) or from a second-order
     state-variable filter on the measured y, ψ (bandwidth ω_f, damping ζ_f).
     """
-    ey, eyd, ep, epd = tracking_errors(meas, ref)
-    psi, v, r, c = meas[MPSI], meas[MV], meas[MR], meas[MCOS]
-    wf, zf = cp[AD_WF], cp[AD_ZF]
-    fy_acc = wf * wf * (meas[MY] - cs[8]) - 2.0 * zf * wf * cs[9]
-    fp_acc = wf * wf * (psi - cs[10]) - 2.0 * zf * wf * cs[11]
-    dcs[8] = cs[9]
-    dcs[9] = fy_acc
-    dcs[10] = cs[11]
-    dcs[11] = fp_acc
-    if cp[AD_ACC] == ACC_FILTERED:
+    ey, eyd, ep, epd = tracking_errors(m, r)
+    psi, v, rate_r, c = m.psi_rad, m.v_U, m.r_rad_per_T, m.cos_psi
+    wf, zf = p.filter_bandwidth, p.filter_damping
+    fy_acc = wf * wf * (m.y_L - s[FY]) - 2.0 * zf * wf * s[FYDOT]
+    fp_acc = wf * wf * (psi - s[FPSI]) - 2.0 * zf * wf * s[FPSIDOT]
+    ds[FY] = s[FYDOT]
+    ds[FYDOT] = fy_acc
+    ds[FPSI] = s[FPSIDOT]
+    ds[FPSIDOT] = fp_acc
+    if p.acceleration == ACC_FILTERED:
         ydd, psidd = fy_acc, fp_acc
-    y1 = eyd + cp[AD_PHI1] * ey
-    y2 = epd + cp[AD_PHI2] * ep
-    if cp[AD_LAW] == LAW_LYAPUNOV:
+    y1 = eyd + p.phi_y * ey
+    y2 = epd + p.phi_psi * ep
+    if p.law == LAW_LYAPUNOV:
         y1 *= c
-    z1, z2 = hhat_inv_t_times(cs, y1, y2)
-    xa = regressor(ydd, c, meas[MSIN], v, r)
-    w = (-xa * z1, -v * z1, -r * z1, psidd * z1, xa * z2, -v * z2, -r * z2, -psidd * z2)
+    z1, z2 = hhat_inv_t_times(s, y1, y2)
+    xa = regressor(ydd, c, m.sin_psi, v, rate_r)
+    w = (-xa * z1, -v * z1, -rate_r * z1, psidd * z1, xa * z2, -v * z2, -rate_r * z2,
+         -psidd * z2)
+    gamma, lo, hi = adaptation_gains(p)
     for i in range(8):
-        rate = cp[AD_GAMMA + i] * w[i]
-        if (cs[i] >= cp[AD_HI + i] and rate > 0.0) or (cs[i] <= cp[AD_LO + i] and rate < 0.0):
+        rate = gamma[i] * w[i]
+        if (s[i] >= hi[i] and rate > 0.0) or (s[i] <= lo[i] and rate < 0.0):
             rate = 0.0  # projection onto the box that keeps Ĥ invertible
-        dcs[i] = rate
+        ds[i] = rate
 
 
 @jit(inline="always")
-def ad_post_step(cp, cs):
+def adaptation_gains(p):
+    """(γ1..γ8, the box's low corner, its high corner) of the adaptive law's ``p``."""
+    return ((p.gamma_1, p.gamma_2, p.gamma_3, p.gamma_4, p.gamma_5, p.gamma_6, p.gamma_7,
+             p.gamma_8),
+            (p.lo_1, p.lo_2, p.lo_3, p.lo_4, p.lo_5, p.lo_6, p.lo_7, p.lo_8),
+            (p.hi_1, p.hi_2, p.hi_3, p.hi_4, p.hi_5, p.hi_6, p.hi_7, p.hi_8))
+
+
+@jit(inline="always")
+def ad_post_step(p, s):
+    """The estimates kept in their box (the projection of :func:`ad_state_rate`)."""
+    _, lo, hi = adaptation_gains(p)
     for i in range(8):
-        cs[i] = min(cp[AD_HI + i], max(cp[AD_LO + i], cs[i]))
+        s[i] = min(hi[i], max(lo[i], s[i]))

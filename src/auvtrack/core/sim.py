@@ -22,10 +22,11 @@ Fourth order when the law is evaluated in every stage; with ``hold_every = h > 0
 rudder command is computed every h steps and held (digital control), while controller
 states are still integrated with the plant.
 """
+from types import FunctionType
 from typing import NamedTuple
 
 import numpy as np
-from numba import prange
+from numba import prange, types
 
 from auvtrack.core import jit
 
@@ -33,9 +34,20 @@ from auvtrack.core.rng import draw_noise
 from auvtrack.core.currents import (CS_STEP, CUR_GROUND_V, N_CURRENT_STATE, body_sway_of_current,
                        current_active, current_at)
 from auvtrack.core.controllers import MCOS, MSIN, N_MEAS, N_SENSED
-from auvtrack.core.reference import N_REF
+from auvtrack.core.guidance import GP_G0, guide_none, guide_path
+from auvtrack.core.reference import N_REF, reference_at
 from auvtrack.core.vehicle import (N_COEFF, N_PLANT, N_PM, PSI, U, V, plant_matrices, plant_rhs,
                       vary_coefficients)
+
+# What the loop calls a law's three functions with (``auvtrack.control.contract`` compiles a
+# law's for these): command(t, meas, ref, cp, cs) -> (stern_deg, bow_deg), state_rate(t,
+# meas, ref, cp, cs, ydd, psidd, dcs), post_step(cp, cs); ``cs`` is the law's own state.
+_F8, _A1 = types.float64, types.float64[::1]
+COMMAND_SIGNATURE = types.UniTuple(_F8, 2)(_F8, _A1, _A1, _A1, _A1)
+STATE_RATE_SIGNATURE = types.none(_F8, _A1, _A1, _A1, _A1, _F8, _F8, _A1)
+POST_STEP_SIGNATURE = types.none(_A1, _A1)
+LAW_TYPES = tuple(types.FunctionType(s) for s in (COMMAND_SIGNATURE, STATE_RATE_SIGNATURE,
+                                                  POST_STEP_SIGNATURE))
 
 N_ACT = 2
 N_FIXED = N_PLANT + N_ACT  # plant + actuator states before the controller state
@@ -87,19 +99,37 @@ def measure(X, noise, u, cx, cy, ground_v, meas):
     return cos_t, sin_t
 
 
+# A path's guidance, compiled once and called (inlined in every RK4 stage of the loop, its
+# tree of helpers multiplied numba's compile time several times over).
+_guide_path = jit(getattr(guide_path, "py_func", guide_path))
+
+
 @jit(inline="always")
-def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate, reference,
-                    guidance, inp, varied, cbuf, pm, ref, meas, dX, dZ, cx=0.0, cy=0.0,
-                    ground_v=False):
+def guide(X, meas, gp, path, Z, ref, dZ, cx, cy):
+    """The guidance stage (``core.guidance``): a path's when there are guidance parameters."""
+    if gp.shape[0] == 0:
+        return guide_none(X, meas, gp, path, Z, ref, dZ, cx, cy)
+    return _guide_path(X, meas, gp, path, Z, ref, dZ, cx, cy)
+
+
+@jit(inline="always")
+def law_size(inp, nz):
+    """Entries of Z that are the law's (the guidance's follow them)."""
+    return int(inp.gp[GP_G0]) if inp.gp.shape[0] > 0 else nz
+
+
+@jit(inline="always")
+def closed_loop_rhs(t, same_t, X, Z, n_law, held, hold_cmd, noise, command, state_rate, inp,
+                    varied, cbuf, pm, ref, meas, dX, dZ, cx=0.0, cy=0.0, ground_v=False):
     """dX/dt, dZ/dt of the closed loop at (t, X, Z). Fills ``ref`` and ``meas``.
 
     ``same_t``: t is that of the previous call (RK4 stage 3; stage 1 where i·dt equals the
     previous stage 4's t + dt), whose reference is still in ``ref``, or the caller copied
     the reference at t there (the reference depends on t only, the laws only read it, a
     path's guidance rewrites all of it).
-    ``guidance`` (``core.guidance``) runs between the measurement and the law: for a path it
+    The guidance (:func:`guide`) runs between the measurement and the law: for a path it
     rewrites ``meas`` and ``ref`` into the path frame and integrates its state (in Z, after
-    the law's own).
+    the law's ``n_law`` entries; the law sees only its own, ``Z[:n_law]``).
 
     Returns (status, stern command, bow command, stern applied, bow applied, error y or
     cross-track (L), heading error (rad), path progress), rudders in deg.
@@ -112,15 +142,15 @@ def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate,
         plant_matrices(cbuf, pm)
         u = cbuf[U]
     if not same_t:
-        reference(t, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces, ref)
+        reference_at(t, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces, ref)
     cos_t, sin_t = measure(X, noise, u, cx, cy, ground_v, meas)
-    ey, ep, progress = guidance(X, meas, inp.gp, inp.path, Z, ref, dZ, cx, cy)
+    ey, ep, progress = guide(X, meas, inp.gp, inp.path, Z, ref, dZ, cx, cy)
     if abs(meas[MCOS]) < COS_PSI_MIN:
         return STATUS_SINGULAR, 0.0, 0.0, 0.0, 0.0, ey, ep, progress
     if held:
         cmd_s, cmd_b = hold_cmd[0], hold_cmd[1]
     else:
-        cmd_s, cmd_b = command(t, meas, ref, cp, Z)
+        cmd_s, cmd_b = command(t, meas, ref, cp, Z[:n_law])
     lim = act[ACT_LIMIT]
     sat_s = min(lim, max(-lim, cmd_s))
     sat_b = min(lim, max(-lim, cmd_b))
@@ -148,7 +178,8 @@ def closed_loop_rhs(t, same_t, X, Z, held, hold_cmd, noise, command, state_rate,
                 f_yaw += mag
     ydd, psidd = plant_rhs(pm, u, du, X, cos_t, sin_t, in_s, in_b, f_sway, f_yaw, inp.drag_xi,
                            inp.drag_w, cx, cy, dX)
-    state_rate(t, meas, ref, cp, Z, ydd, psidd, dZ)
+    if n_law > 0:
+        state_rate(t, meas, ref, cp, Z[:n_law], ydd, psidd, dZ[:n_law])
     return STATUS_OK, cmd_s, cmd_b, app_s, app_b, ey, ep, progress
 
 
@@ -275,32 +306,11 @@ def _is_varied(var):
     return False
 
 
-@jit
-def advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n, external,
-            ext_cmd):
-    """Continue the run by up to ``n`` steps (fewer at its end or first failure).
-
-    ``external``: hold the command ``ext_cmd`` (stern, bow deg) in every stage instead of
-    the law's. Allocates the scratch arrays and runs :func:`_steps`.
-    """
-    # An int64 table start, as the batch passes, not a literal 0: both then call the one
-    # compiled _steps (a literal would compile the loop a second time, ~20 s).
-    _advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n,
-             external, ext_cmd, np.empty((0, 3, N_REF)), np.int64(0))
+# Scratch of a run's loop: coefficients (varied), plant matrices, reference, measurement.
+N_SCRATCH = N_COEFF + N_PM + N_REF + N_MEAS
 
 
-@jit(inline="always")
-def _advance(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, n,
-             external, ext_cmd, table, table_i0):
-    """:func:`advance`, with the reference read from ``table`` (see
-    :func:`reference_table`) when it has rows."""
-    if st.counters[C_DONE]:
-        return
-    pm = np.empty(N_PM)
-    plant_matrices(inp.coeff, pm)
-    bufs = (inp.coeff.copy(), pm, np.empty(N_REF), np.empty(N_MEAS))
-    _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, bufs, n,
-           external, ext_cmd, table, table_i0)
+NO_TABLE = np.empty((0, 3, N_REF))  # table of a run that evaluates its reference itself
 
 
 @jit(inline="always")
@@ -311,22 +321,35 @@ def _copy_reference(table, row, stage, ref):
     return True
 
 
-@jit(_nrt=False)  # no reference counting: see the module docstring
-def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, bufs, n,
-           external, ext_cmd, table, table_i0):
-    """The RK4 loop of :func:`advance`; ``bufs`` = (coefficients, plant matrices, ref, meas).
+def _steps(command, state_rate, post_step, inp, cfg, st, out, n, external, ext_cmd, scratch,
+           table, table_i0):
+    """Continue the run by up to ``n`` steps (fewer at its end or first failure): the RK4
+    loop, for :data:`LOOP_OPTIONS` (it allocates nothing: ``scratch`` is N_SCRATCH floats
+    of the caller's).
 
-    With rows in ``table`` (the run's reference at the three times of steps ``table_i0``
-    on), each stage copies its reference from there instead of evaluating it: the same
-    numbers (:func:`reference_table` evaluates the run's reference at the same t)."""
+    ``command``, ``state_rate``, ``post_step`` are the law's (``auvtrack.control.laws``
+    compiles them for :data:`COMMAND_SIGNATURE` etc.). ``external``: hold the command
+    ``ext_cmd`` (stern, bow deg) in every stage instead of the law's. With rows in
+    ``table`` (the run's reference at the three times of steps ``table_i0`` on), each
+    stage copies its reference from there instead of evaluating it: the same numbers
+    (:func:`reference_table` evaluates the run's reference at the same t)."""
+    if st.counters[C_DONE]:
+        return
+    cbuf = scratch[:N_COEFF]
+    pm = scratch[N_COEFF:N_COEFF + N_PM]
+    ref = scratch[N_COEFF + N_PM:N_COEFF + N_PM + N_REF]
+    meas = scratch[N_COEFF + N_PM + N_REF:]
+    for j in range(N_COEFF):
+        cbuf[j] = inp.coeff[j]
+    plant_matrices(inp.coeff, pm)
     wx, wz = st.wx, st.wz
     X, Xs, kx1, kx2, kx3, kx4 = wx[W_STATE], wx[W_STAGE], wx[W_K1], wx[W_K2], wx[W_K3], wx[W_K4]
     Z, Zs, kz1, kz2, kz3, kz4 = wz[W_STATE], wz[W_STAGE], wz[W_K1], wz[W_K2], wz[W_K3], wz[W_K4]
-    cbuf, pm, ref, meas = bufs
     noise, hold_cmd, metrics, counters = st.noise, st.hold_cmd, st.metrics, st.counters
     dt, n_steps, hold_every, save_every = cfg.dt, cfg.n_steps, cfg.hold_every, cfg.save_every
     limits = inp.limits
     nz = Z.shape[0]
+    n_law = law_size(inp, nz)
     use_noise = False
     for ch in range(N_SENSED):
         if inp.noise_std[ch] != 0.0:
@@ -366,8 +389,8 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
         if tabled:
             same_t = _copy_reference(table, i - table_i0, 0, ref)
         st_, cmd_s, cmd_b, app_s, app_b, ey, ep, progress = closed_loop_rhs(
-            t, same_t, X, Z, held, hold_cmd, noise, command, state_rate, reference, guidance, inp,
-            varied, cbuf, pm, ref, meas, kx1, kz1, cx, cy, ground_v)
+            t, same_t, X, Z, n_law, held, hold_cmd, noise, command, state_rate, inp, varied,
+            cbuf, pm, ref, meas, kx1, kz1, cx, cy, ground_v)
         if st_ != STATUS_OK:
             status, t_end, done = st_, t, True
             break
@@ -408,42 +431,36 @@ def _steps(command, state_rate, post_step, reference, guidance, inp, cfg, st, ou
             t_end, done = t, True
             break
         held = external or hold_every > 0
-        # RK4 stages 2-4, written out.
-        for j in range(N_FIXED):
-            Xs[j] = X[j] + hdt * kx1[j]
-        for j in range(nz):
-            Zs[j] = Z[j] + hdt * kz1[j]
-        same_t = tabled and _copy_reference(table, i - table_i0, 1, ref)
-        st_ = closed_loop_rhs(t + hdt, same_t, Xs, Zs, held, hold_cmd, noise, command, state_rate,
-                              reference, guidance, inp, varied, cbuf, pm, ref, meas, kx2, kz2, cx, cy, ground_v)[0]
-        if st_ != STATUS_OK:
-            status, t_end, done = st_, t + hdt, True
-            break
-        for j in range(N_FIXED):
-            Xs[j] = X[j] + hdt * kx2[j]
-        for j in range(nz):
-            Zs[j] = Z[j] + hdt * kz2[j]
-        st_ = closed_loop_rhs(t + hdt, True, Xs, Zs, held, hold_cmd, noise, command, state_rate,
-                              reference, guidance, inp, varied, cbuf, pm, ref, meas, kx3, kz3, cx, cy, ground_v)[0]
-        if st_ != STATUS_OK:
-            status, t_end, done = st_, t + hdt, True
-            break
-        for j in range(N_FIXED):
-            Xs[j] = X[j] + dt * kx3[j]
-        for j in range(nz):
-            Zs[j] = Z[j] + dt * kz3[j]
-        same_t = tabled and _copy_reference(table, i - table_i0, 2, ref)
-        st_ = closed_loop_rhs(t + dt, same_t, Xs, Zs, held, hold_cmd, noise, command, state_rate,
-                              reference, guidance, inp, varied, cbuf, pm, ref, meas, kx4, kz4, cx, cy, ground_v)[0]
-        if st_ != STATUS_OK:
-            status, t_end, done = st_, t + dt, True
+        # RK4 stages 2-4: one call site (numba inlines each site's whole tree of helpers).
+        failed = False
+        for stage in range(1, 4):
+            h = dt if stage == 3 else hdt
+            k_prev_x, k_prev_z = wx[W_K1 + stage - 1], wz[W_K1 + stage - 1]
+            for j in range(N_FIXED):
+                Xs[j] = X[j] + h * k_prev_x[j]
+            for j in range(nz):
+                Zs[j] = Z[j] + h * k_prev_z[j]
+            if stage == 2:  # t + dt/2 again: the reference is in ``ref``
+                same_t = True
+            else:
+                same_t = tabled and _copy_reference(table, i - table_i0, 1 if stage == 1 else 2,
+                                                    ref)
+            t_stage = t + h
+            st_ = closed_loop_rhs(t_stage, same_t, Xs, Zs, n_law, held, hold_cmd, noise,
+                                  command, state_rate, inp, varied, cbuf, pm, ref, meas,
+                                  wx[W_K1 + stage], wz[W_K1 + stage], cx, cy, ground_v)[0]
+            if st_ != STATUS_OK:
+                status, t_end, done, failed = st_, t_stage, True, True
+                break
+        if failed:
             break
         ref_t = t + dt
         for j in range(N_FIXED):
             X[j] += dt / 6.0 * (kx1[j] + 2.0 * kx2[j] + 2.0 * kx3[j] + kx4[j])
         for j in range(nz):
             Z[j] += dt / 6.0 * (kz1[j] + 2.0 * kz2[j] + 2.0 * kz3[j] + kz4[j])
-        post_step(inp.cp, Z)
+        if n_law > 0:
+            post_step(inp.cp, Z[:n_law])
     if not done and last > i0:
         counters[C_STEP] = last
     counters[C_SAVED] = n_saved
@@ -493,19 +510,19 @@ def measurement(inp, cfg, st, meas):
 
 
 @jit(inline="always")
-def _snapshot_row(reference, inp, cfg, st, meas, ref, x, work):
+def _snapshot_row(inp, cfg, st, meas, ref, x, work):
     _measure_at_step(inp, cfg, st, meas, work)
-    reference(st.counters[C_STEP] * cfg.dt, inp.sines, inp.offset, inp.breaks, inp.coefs,
+    reference_at(st.counters[C_STEP] * cfg.dt, inp.sines, inp.offset, inp.breaks, inp.coefs,
               inp.npieces, ref)
     for j in range(N_FIXED):
         x[j] = st.wx[W_STATE, j]
 
 
 @jit
-def snapshot(reference, inp, cfg, st, meas, ref, x):
+def snapshot(inp, cfg, st, meas, ref, x):
     """The run at its next step: ``meas`` as a law would measure it (:func:`measurement`),
     ``ref`` the reference there, ``x`` the true plant and actuator state."""
-    _snapshot_row(reference, inp, cfg, st, meas, ref, x, np.empty(N_SNAP_WORK))
+    _snapshot_row(inp, cfg, st, meas, ref, x, np.empty(N_SNAP_WORK))
 
 
 @jit(inline="always")
@@ -539,64 +556,86 @@ def init_batch(inp, st, rows):
 TABLE_STEPS = 8192
 
 
-@jit
-def advance_batch(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, rows,
-                  n, external, ext_cmd):
-    """:func:`advance` for the runs ``rows`` of stacked inputs, states and outputs (leading
-    run axis), in parallel; ``external[r]``, ``ext_cmd[r]`` as ``advance``'s, per run.
+def _run_rows(command, state_rate, post_step, inp, cfg, st, out, rows, n, external, ext_cmd,
+              scratch, table, table_i0, shared):
+    """:func:`_steps` of each run of ``rows`` of stacked inputs, states and outputs (leading
+    run axis), in parallel, run ``rows[k]`` with the scratch ``scratch[k]``; the runs marked
+    ``shared`` read their reference from ``table``."""
+    no_table = table[:0]
+    for k in prange(rows.shape[0]):
+        r = rows[k]
+        _loop_steps(command, state_rate, post_step, _run_row(inp, r), cfg, _state_row(st, r),
+                    _out_row(out, r), n, external[r], ext_cmd[r], scratch[k],
+                    table if shared[k] else no_table, table_i0)
+
+
+class Loop(NamedTuple):
+    """The RK4 loop compiled one way: a run (``single``) and runs in parallel (``rows``)."""
+
+    single: object
+    rows: object
+
+
+# The loop allocates nothing and only borrows its caller's arrays: no reference counting.
+LOOP_OPTIONS = dict(_nrt=False)
+
+# The loop for every law (the law's functions are arguments of a first-class function
+# type): compiled once, cached on disk. ``_run_rows`` calls the one compiled ``_steps``
+# (inlining it there would copy its whole IR, a minute of numba's time).
+_loop_steps = jit(_steps, **LOOP_OPTIONS)
+GENERIC_LOOP = Loop(_loop_steps, jit(_run_rows, parallel=True, **LOOP_OPTIONS))
+
+
+def inlined_loop() -> Loop:
+    """A loop to specialise on one law (its functions inlined): new dispatchers, not cached
+    on disk (a law's identity is per process), ``rows`` calling this ``single``."""
+    single = jit(_steps, cache=False, **LOOP_OPTIONS)
+    scope = {**_run_rows.__globals__, "_loop_steps": single}
+    rows = FunctionType(_run_rows.__code__, scope, _run_rows.__name__)
+    return Loop(single, jit(rows, parallel=True, cache=False, **LOOP_OPTIONS))
+
+
+def advance_batch(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch):
+    """``run_rows`` (a compiled :func:`_run_rows`) for ``n`` steps of the runs ``rows``;
+    ``external[r]``, ``ext_cmd[r]`` as :func:`_steps`'s, per run.
 
     Runs that share a reference (a campaign's usually do) and are at the same step read it
     from one table (:func:`reference_table`) made once for all of them, instead of each
     evaluating it at every stage (its sines were a fifth to a quarter of a run-step). Every
-    run's result stays bit for bit ``advance``'s."""
-    src, i0, shared = _shared_reference(inp, st, rows)
+    run's result stays bit for bit a single run's."""
+    src, i0, shared = shared_reference(inp, st, rows)
     if src < 0 or shared.sum() < 2:
-        _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
-                      rows, n, external, ext_cmd, np.empty((0, 3, N_REF)), i0, shared)
+        run_rows(*law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch, NO_TABLE,
+                 int(i0), shared)
         return
     table = np.empty((min(n, TABLE_STEPS) + 1, 3, N_REF))
     done = 0
-    while True:  # a long call as pieces: bit for bit one call (see advance)
+    while True:  # a long call as pieces: bit for bit one call
         m = min(n - done, TABLE_STEPS)
-        i = i0 + done
-        reference_table(reference, _run_row(inp, src), cfg, i, min(i + m, cfg.n_steps), table)
-        _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out,
-                      rows, m, external, ext_cmd, table, i, shared)
+        i = int(i0) + done
+        reference_table(inp, src, cfg, i, min(i + m, cfg.n_steps), table)
+        run_rows(*law, inp, cfg, st, out, rows, m, external, ext_cmd, scratch, table, i, shared)
         done += m
-        if done >= n or _all_done(st, rows):
+        if done >= n or all_done(st, rows):
             break
 
 
-@jit(parallel=True)
-def _advance_rows(command, state_rate, post_step, reference, guidance, inp, cfg, st, out, rows,
-                  n, external, ext_cmd, table, table_i0, shared):
-    """:func:`advance` of each run of ``rows``, in parallel; the runs marked ``shared`` read
-    their reference from ``table``."""
-    no_table = table[:0]
-    for k in prange(rows.shape[0]):
-        r = rows[k]
-        _advance(command, state_rate, post_step, reference, guidance, _run_row(inp, r), cfg,
-                 _state_row(st, r), _out_row(out, r), n, external[r], ext_cmd[r],
-                 table if shared[k] else no_table, table_i0)
-
-
 @jit
-def reference_table(reference, inp, cfg, i0, last, table):
-    """The run's reference at the three times of each step i = i0 .. last into
+def reference_table(inp, src, cfg, i0, last, table):
+    """Run ``src``'s reference at the three times of each step i = i0 .. last into
     ``table[i - i0]``: t = i dt, t + dt/2, t + dt, computed as :func:`_steps` computes them."""
+    row = _run_row(inp, src)
     dt = cfg.dt
     hdt = 0.5 * dt
     for i in range(i0, last + 1):
         t = i * dt
-        reference(t, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces, table[i - i0, 0])
-        reference(t + hdt, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces,
-                  table[i - i0, 1])
-        reference(t + dt, inp.sines, inp.offset, inp.breaks, inp.coefs, inp.npieces,
-                  table[i - i0, 2])
+        for k, tk in enumerate((t, t + hdt, t + dt)):
+            reference_at(tk, row.sines, row.offset, row.breaks, row.coefs, row.npieces,
+                         table[i - i0, k])
 
 
 @jit
-def _shared_reference(inp, st, rows):
+def shared_reference(inp, st, rows):
     """(src, i0, shared): the first run of ``rows`` not done (-1: none), its step, and which
     runs are not done, at that step, with the same reference as src, bit for bit."""
     shared = np.zeros(rows.shape[0], np.bool_)
@@ -619,8 +658,8 @@ def _shared_reference(inp, st, rows):
     return src, i0, shared
 
 
-@jit(inline="always")
-def _all_done(st, rows):
+@jit
+def all_done(st, rows):
     for r in rows:
         if not st.counters[r, C_DONE]:
             return False
@@ -637,20 +676,20 @@ def _same_bits(a, b):
 
 
 @jit(_nrt=False)  # borrows its caller's arrays: no reference counting of the shared rows
-def _snapshot_rows(reference, inp, cfg, st, dest, meas, ref, x, work):
+def _snapshot_rows(inp, cfg, st, dest, meas, ref, x, work):
     for r in range(dest.shape[0]):
         d = dest[r]
-        _snapshot_row(reference, _run_row(inp, r), cfg, _state_row(st, r), meas[d], ref[d],
+        _snapshot_row(_run_row(inp, r), cfg, _state_row(st, r), meas[d], ref[d],
                       x[d], work[r])
 
 
 @jit
-def snapshot_batch(reference, inp, cfg, st, dest, meas, ref, x):
+def snapshot_batch(inp, cfg, st, dest, meas, ref, x):
     """:func:`snapshot` of every run of a stacked batch, run r into row ``dest[r]`` of
     ``meas``, ``ref`` and ``x`` (a batch's groups write straight into batch order).
 
     One thread, ~0.15 µs a run: the rows' views are not reference counted and the scratch
     is one allocation (a call of :func:`snapshot` a row, counting and copying, took 5 µs a
     run). Starting and joining a parallel region costs more than that on a busy machine."""
-    _snapshot_rows(reference, inp, cfg, st, dest, meas, ref, x,
+    _snapshot_rows(inp, cfg, st, dest, meas, ref, x,
                    np.empty((dest.shape[0], N_SNAP_WORK)))

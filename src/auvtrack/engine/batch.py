@@ -1,11 +1,13 @@
 """Many scenarios at once: ``simulate_batch(scenarios)`` over all cores, and
 :class:`BatchSimulation`, the same stepped (``advance``, per-run held commands, ``reset``).
 
-Scenarios are grouped by what the compiled kernel is specialised on (controller and
-reference kernels) and by the scalar settings it takes (step, steps, control hold, save
+Scenarios are grouped by their law's class and whether a guidance stage runs (a path),
+and by the scalar settings the loop takes (step, steps, control hold, save
 interval, noise seed, tail start). Within a group the per-run arrays of
 :meth:`Scenario.kernel_inputs` are padded to a common shape and stacked on a leading run
-axis for ``core.sim.advance_batch``; a group is advanced in pieces of about
+axis for ``core.sim.advance_batch``. A group runs in the loop every law runs in, or, with
+``loop="inlined"`` (or ``"auto"`` for a group of at least ``INLINE_RUN_STEPS`` run-steps),
+in a loop specialised on its law (``auvtrack.engine.loops``), the same numbers. A group is advanced in pieces of about
 ``PIECE_SECONDS`` of work (Ctrl-C is honoured between pieces). Padding never changes a result: padded disturbance rows
 are active on [0, 0) (never), padded sines have zero amplitude (skipped), padded spline
 pieces lie beyond ``npieces``, padded drag nodes have zero weight.
@@ -23,6 +25,7 @@ from numba.core.errors import NumbaExperimentalFeatureWarning
 from numba.core.typing.typeof import Purpose
 
 from auvtrack.core import sim as core
+from auvtrack.engine.loops import check_loop, choose
 from auvtrack.engine.simulate import (KernelInputs, PieceSizer, Result, Scenario, allocate_outputs,
                         allocate_states, metrics_from, result_from, row)
 
@@ -58,8 +61,8 @@ class BatchResult:
 
 
 def group_key(scenario: Scenario, save_every: int) -> tuple:
-    """What one ``advance_batch`` call shares: kernels and the scalar arguments."""
-    return (scenario.kernels(), scenario.step_settings(save_every))
+    """What one ``advance_batch`` call shares: the loop's key and the scalar arguments."""
+    return (scenario.loop_key(), scenario.step_settings(save_every))
 
 
 def _pad_stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
@@ -133,9 +136,9 @@ def balanced(members: list[int]) -> list[int]:
 class _Group:
     """Runs sharing kernels and step settings: stacked inputs, states and outputs."""
 
-    def __init__(self, key, members: list[int], inputs: list):
+    def __init__(self, key, members: list[int], inputs: list, loop: str = "auto"):
         self.key = key
-        self.kernels, self.cfg = key
+        (law_class, _), self.cfg = key
         self.members = members  # batch indices, in row order
         self.rows = np.asarray(members, dtype=np.int64)  # the same, for indexing
         self.inputs = stack_inputs([inputs[i] for i in members])
@@ -143,6 +146,8 @@ class _Group:
         se = self.cfg.save_every
         self.out = allocate_outputs(n, self.cfg.n_steps // se + 1 if se else 0, n_cs)
         self.state = allocate_states(n, n_cs)
+        self.scratch = np.empty((n, core.N_SCRATCH))
+        self.loop = choose(law_class, loop, n * self.cfg.n_steps)
         self._entries: dict = {}  # kernel → its compiled entry for this group's arguments
         self.init(np.arange(n))
 
@@ -161,8 +166,8 @@ class _Group:
 
     def snapshot(self, meas: np.ndarray, ref: np.ndarray, x: np.ndarray) -> None:
         """Each run's snapshot into its batch row of ``meas``, ``ref``, ``x``."""
-        self._call(core.snapshot_batch, self.kernels[3], self.inputs, self.cfg, self.state,
-                   self.rows, meas, ref, x)
+        self._call(core.snapshot_batch, self.inputs, self.cfg, self.state, self.rows, meas,
+                   ref, x)
 
     def fits(self, inputs: KernelInputs) -> bool:
         """Stacked ``inputs`` (arrays with a leading run axis) fit this group's padded arrays
@@ -187,8 +192,10 @@ class _Group:
     def advance(self, n: int, rows: np.ndarray, external: np.ndarray, cmd: np.ndarray):
         """``n`` steps of ``rows`` (int64), holding ``cmd`` ((m, 2) float) where ``external``
         ((m,) bool)."""
-        self._call(core.advance_batch, *self.kernels, self.inputs, self.cfg, self.state,
-                   self.out, rows, int(n), external, cmd)
+        args = (self.inputs, self.cfg, self.state, self.out, rows, int(n), external, cmd,
+                self.scratch, core.NO_TABLE, 0, np.zeros(rows.size, np.bool_))
+        run_rows, law = self.loop.entry("rows", *args)
+        core.advance_batch(run_rows, law, *args[:-3])
 
 
 class BatchSimulation:
@@ -202,8 +209,10 @@ class BatchSimulation:
     """
 
     def __init__(self, scenarios: Sequence[Scenario], save_every: int | None = 0,
-                 workers: int | None = None, run_ids: Sequence[int] | None = None):
+                 workers: int | None = None, run_ids: Sequence[int] | None = None,
+                 loop: str = "auto"):
         self.scenarios = list(scenarios)
+        self.loop = check_loop(loop)
         n = len(self.scenarios)
         self.run_ids = (np.zeros(n, dtype=np.int64) if run_ids is None
                         else np.array(run_ids, dtype=np.int64))
@@ -234,7 +243,8 @@ class BatchSimulation:
         keys: dict = {}
         for i, sc in enumerate(self.scenarios):
             keys.setdefault(self._key(sc), []).append(i)
-        self._groups = [_Group(key, balanced(members), self._inputs) for key, members in keys.items()]
+        self._groups = [_Group(key, balanced(members), self._inputs, self.loop)
+                        for key, members in keys.items()]
         for gi, g in enumerate(self._groups):
             for r, i in enumerate(g.members):
                 self._where[i] = (gi, r)
@@ -428,7 +438,8 @@ class BatchSimulation:
 
 def simulate_batch(scenarios: Sequence[Scenario], save_every: int | None = 0,
                    workers: int | None = None,
-                   run_ids: Sequence[int] | None = None, progress=None) -> BatchResult:
+                   run_ids: Sequence[int] | None = None, progress=None,
+                   loop: str = "auto") -> BatchResult:
     """Simulate every scenario; the metrics of each equal ``simulate(scenario)``'s exactly.
 
     ``save_every``: 0 saves no series (fastest), None each scenario's own setting, k > 0
@@ -436,5 +447,7 @@ def simulate_batch(scenarios: Sequence[Scenario], save_every: int | None = 0,
     stream of each run (default 0, as ``simulate``); results never depend on ``workers``
     or on how scenarios are grouped. Runs in pieces of about ``PIECE_SECONDS`` (Ctrl-C is
     honoured between them); ``progress(runs_done, n_runs)`` is called after each piece.
+    ``loop``: "generic", "inlined" or "auto" (``auvtrack.engine.loops``; never a different
+    number).
     """
-    return BatchSimulation(scenarios, save_every, workers, run_ids).run(progress)
+    return BatchSimulation(scenarios, save_every, workers, run_ids, loop).run(progress)

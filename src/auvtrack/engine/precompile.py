@@ -1,18 +1,15 @@
-"""Compile the kernels of many scenarios ahead of their runs, on two cores.
+"""Compile the loops many scenarios run ahead of their runs, on two cores.
 
-The compiled RK4 loop is specialised on a scenario's law, reference and guidance kernels
-(``Scenario.kernels``). On a fresh machine each distinct combination compiles once, about
-15-20 s, and loads from numba's disk cache in a fraction of a second afterwards.
-:func:`precompile` shares the distinct combinations between this process and a helper
-process, started only when a kernel turns out not to be in the cache. Both save to the same
-cache (safe: ``auvtrack.core.cache_shared``), so the runs that follow load what either
-compiled. Results do not depend on it: the same kernels, compiled by another process.
-While the helper finishes, this process compiles ``Simulation.measurement`` (what a
-sampled plain-Python law or the NMPC baseline reads), shared by every law.
+Every law runs in one compiled loop (``core.sim.GENERIC_LOOP``), a single run's and a
+batch's; on a fresh machine each compiles once, about 20 s, and loads from numba's disk cache
+in a fraction of a second afterwards. :func:`precompile` compiles the two at once, one in
+this process and one in a helper process, started only when something turns out not to be
+in the cache; both save to the same cache, so the runs that follow load what either
+compiled. The scenarios' laws are compiled here (each alone, a fraction of a second).
 
 The helper is a fresh interpreter (``python -c``), not a ``multiprocessing`` child, which
-would import the caller's ``__main__`` again; the two processes take the next combination
-from a counter in a locked file.
+would import the caller's ``__main__`` again; the two processes take the next item from a
+counter in a locked file.
 """
 from __future__ import annotations
 
@@ -29,7 +26,7 @@ from pathlib import Path
 from numba.core import event
 
 from auvtrack.engine import interrupt
-from auvtrack.core import cache_shared
+from auvtrack.engine.batch import BatchSimulation
 from auvtrack.engine.simulate import Scenario, Simulation
 
 POLL_S = 0.2  # how often the parent checks for Ctrl-C, and the helper for its parent
@@ -39,15 +36,20 @@ _HELPER = ("import sys; root = sys.argv[1]; sys.path[:0] = [] if root in sys.pat
 
 
 def distinct(scenarios) -> list[Scenario]:
-    """The first scenario of each distinct kernel combination, in the given order."""
+    """The first scenario of each distinct loop key (law class, path or not), in order."""
     seen = {}
     for sc in scenarios:
-        seen.setdefault(sc.kernels(), sc)
+        seen.setdefault(sc.loop_key(), sc)
     return list(seen.values())
 
 
-def _compile(scenario: Scenario) -> None:
-    Simulation(scenario, save_every=0).advance(0)  # the kernels compile at their first call
+def _compile(item: tuple[str, Scenario]) -> None:
+    """Compile (or load) a loop at its first call: a run's or a batch's."""
+    which, scenario = item
+    if which == "single":
+        Simulation(scenario, save_every=0).advance(1)
+    else:
+        BatchSimulation([scenario, scenario], save_every=0, loop="generic").advance(1)
 
 
 def _take(counter: Path) -> int:
@@ -117,14 +119,18 @@ def _start_helper(todo, counter: Path, helpers: list) -> None:
 
 
 def precompile(scenarios) -> int:
-    """Compile (or load from the disk cache) the kernels every scenario of ``scenarios``
-    runs, with a helper process when something must compile, this machine has two cores or
-    more and the cache can be shared; returns how many distinct combinations there were.
-    Ctrl-C stops the helper too."""
-    todo = distinct(scenarios)
-    if not (len(todo) > 1 and (os.cpu_count() or 1) > 1 and cache_shared()):
+    """Compile (or load from the disk cache) the loops and laws the scenarios run, with a
+    helper process when something must compile and this machine has two cores or more;
+    returns how many distinct laws there were. Ctrl-C stops the helper too."""
+    laws = distinct(scenarios)
+    for sc in laws:
+        sc.kernels()  # each law alone, here
+    if not laws:
+        return 0
+    todo = [("single", laws[0]), ("rows", laws[0])]
+    if (os.cpu_count() or 1) < 2:
         _work(todo, itertools.count().__next__)
-        return len(todo)
+        return len(laws)
     helpers = []
     with tempfile.TemporaryDirectory(prefix="auvtrack-precompile-") as tmp:
         counter = Path(tmp) / "next"
@@ -134,7 +140,7 @@ def precompile(scenarios) -> int:
             with event.install_listener("numba:compile", listener):
                 _work(todo, lambda: _take(counter))
             if any(proc.poll() is None for proc in helpers):  # idle until it ends: meanwhile
-                Simulation(todo[0], save_every=0).measurement()  # (held laws and NMPC read it)
+                Simulation(laws[0], save_every=0).measurement()  # (held laws and NMPC read it)
             for proc in helpers:
                 while proc.poll() is None:
                     threading.Event().wait(POLL_S)
@@ -144,4 +150,4 @@ def precompile(scenarios) -> int:
                 if proc.poll() is None:
                     proc.kill()
                     proc.wait()
-    return len(todo)
+    return len(laws)

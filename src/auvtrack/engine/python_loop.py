@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from auvtrack.control.python_law import (_DEG, DEFAULT_CONTROL_PERIOD, PROGRESS_EVERY_S, Actuators,
+from auvtrack.control.python_law import (DEFAULT_CONTROL_PERIOD, PROGRESS_EVERY_S, Actuators,
                                          LawError, Measurement, PythonLaw, ReferenceSample,
                                          ReferenceView)
 from auvtrack.engine import interrupt
@@ -120,10 +120,8 @@ def simulate_python(scenario: Scenario, law: Callable, control_period: float | N
         interrupt.check()
         meas, ref, x = sim.snapshot()  # the public view of the run at its next step
         t = sim.step * dt
-        m = Measurement(t, float(meas[0]), float(meas[1]), float(meas[2]) * _DEG,
-                        float(meas[3]), float(meas[4]) * _DEG, float(meas[5]))
-        now = ReferenceSample(t, float(ref[0]), float(ref[1]), float(ref[2]),
-                              float(ref[3]) * _DEG, float(ref[4]) * _DEG, float(ref[5]) * _DEG)
+        m = Measurement(t, *map(float, meas))
+        now = ReferenceSample(t, *map(float, ref))
         act = Actuators(*_rudder_positions(rudders, x[5:7], command), rudders.limit_deg,
                         rudders.rate_limit_deg_per_T)
         command = _command(law(t, m, ReferenceView(now, sc.reference), act), t)

@@ -25,7 +25,8 @@ from auvtrack.model.currents import Current
 from auvtrack.core import currents as core_currents
 from auvtrack.core import guidance as core_guidance
 from auvtrack.core import sim as core
-from auvtrack.core import stable_identity
+from auvtrack.control.contract import compiled_law
+from auvtrack.engine.loops import choose
 from auvtrack.model.disturbances import ParameterVariation, SensorNoise, StepDisturbance, variation_table
 from auvtrack.model.references import Reference, SumOfSines
 from auvtrack.model.vehicle import Vehicle
@@ -154,7 +155,7 @@ class Scenario:
             gp, path, g0 = self.reference.guidance_inputs(self, cs0.size)
             cs0 = np.concatenate([cs0, g0])
         return KernelInputs(
-            cp=self.controller.params(), cs0=cs0,
+            cp=self.controller.packed_params(), cs0=cs0,
             coeff=c.as_array(), var=variation_table(self.variations), drag_xi=xi, drag_w=w,
             dist=np.array(rows, dtype=float).reshape(-1, 4),
             act=np.concatenate([self.rudders.pack(), self.current.pack()]),
@@ -162,15 +163,15 @@ class Scenario:
             npieces=np.asarray(npieces, dtype=np.int64), x0=x0, noise_std=self.noise.std(),
             run_id=int(run_id), limits=self.settings.limits(), gp=gp, path=path)
 
-    def kernels(self) -> tuple:
-        """The compiled functions the kernel is specialised on (law, reference, guidance),
-        each with an identity stable across processes (so a user's law is found in the disk
-        cache too)."""
-        guide = self.reference.guidance_kernel if self.reference.is_path else core_guidance.guide_none
-        kernels = (*self.controller.kernels, self.reference.kernel, guide)
-        for k in kernels:
-            stable_identity(k)
-        return kernels
+    def kernels(self):
+        """The law's functions as the loop calls them (``auvtrack.control.contract``
+        ``compiled_law``: command, state_rate, post_step on the loop's arrays)."""
+        return compiled_law(type(self.controller))
+
+    def loop_key(self) -> tuple:
+        """What decides the compiled loop and its arguments' layout: the law's class and
+        whether a guidance stage runs (a path)."""
+        return type(self.controller), self.reference.is_path
 
     def step_settings(self, save_every: int | None = None) -> core.StepSettings:
         """The integration settings the kernel takes (``save_every`` overrides the scenario's)."""
@@ -454,12 +455,15 @@ class Simulation:
     The object owns the run's inputs (packed once), its plant and controller state and its
     saved series; each ``advance`` passes them in and out of the compiled loop, so any
     sequence of pieces gives exactly (bit for bit) the result of one piece.
-    ``save_every`` overrides the scenario's (0: save nothing).
+    ``save_every`` overrides the scenario's (0: save nothing). ``loop``: "generic" (the loop
+    every law runs in, compiled once per machine) or "inlined" (specialised on this law,
+    compiled in each process; ``auvtrack.engine.loops``), the same numbers.
     """
 
-    def __init__(self, scenario: Scenario, run_id: int = 0, save_every: int | None = None):
+    def __init__(self, scenario: Scenario, run_id: int = 0, save_every: int | None = None,
+                 loop: str = "generic"):
         self.scenario = scenario
-        self._kernels = scenario.kernels()
+        self._loop = choose(type(scenario.controller), "generic" if loop == "auto" else loop, 0)
         self._inputs = scenario.kernel_inputs(run_id)
         self._cfg = scenario.step_settings(save_every)
         se = self._cfg.save_every
@@ -468,6 +472,8 @@ class Simulation:
         self._out = row(allocate_outputs(1, n_saved, n_cs), 0)
         self._state = row(allocate_states(1, n_cs), 0)
         self._no_hold = np.zeros(2)
+        self._scratch = np.empty(core.N_SCRATCH)
+        self._entry = None
         self.reset()
 
     def reset(self) -> None:
@@ -518,8 +524,12 @@ class Simulation:
                 raise ValueError(f"hold_command_deg must be two finite angles (stern_deg, "
                                  f"bow_deg), got {hold_command_deg!r}")
         before = self.step
-        core.advance(*self._kernels, self._inputs, self._cfg, self._state, self._out, n,
-                     external, cmd)
+        args = (self._inputs, self._cfg, self._state, self._out, n, external, cmd,
+                self._scratch, core.NO_TABLE, 0)
+        if self._entry is None:
+            self._entry = self._loop.entry("single", *args)
+        run, law = self._entry
+        run(*law, *args)
         return self.step - before
 
     def run(self, progress: Callable[[int, int], None] | None = None) -> Result:
@@ -559,7 +569,7 @@ class Simulation:
         stage."""
         meas, ref, x = np.empty(core.N_MEAS), np.empty(core.N_REF), np.empty(core.N_FIXED)
         inp, st = self._inputs, self._state
-        core.snapshot(self._kernels[3], inp, self._cfg, st, meas, ref, x)
+        core.snapshot(inp, self._cfg, st, meas, ref, x)
         if inp.gp.size:  # a path: the guidance stage rewrites meas and ref
             cur = inp.act[core.ACT_CURRENT:]
             cx = cy = 0.0
@@ -567,7 +577,7 @@ class Simulation:
                 cx, cy = core_currents.current_at(cur, self._cfg.seed, inp.run_id, self.step,
                                                   self._cfg.dt, st.current.copy())
             z = st.wz[core.W_STATE]
-            self._kernels[4](x, meas, inp.gp, inp.path, z, ref, np.empty(z.size), cx, cy)
+            core_guidance.guide_path(x, meas, inp.gp, inp.path, z, ref, np.empty(z.size), cx, cy)
         return meas, ref, x
 
     def result(self) -> Result:

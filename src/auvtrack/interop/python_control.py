@@ -16,6 +16,7 @@ import numpy as np
 
 from auvtrack.core import sim as ksim
 from auvtrack.core import vehicle as kv
+from auvtrack.core import reference as kref
 from auvtrack.model.currents import Current
 from auvtrack.model.vehicle import Coefficients, Vehicle
 
@@ -121,7 +122,8 @@ def closed_loop_system(scenario, name: str | None = None):
         raise ValueError("closed_loop_system: path following (a guidance stage) is not "
                          "bridged; use a time reference (sines or waypoints)")
     k = scenario.kernel_inputs()
-    command, state_rate, _, reference = scenario.kernels()[:4]
+    command, state_rate, _ = scenario.kernels()
+    reference = kref.reference_at
     plant = _Plant(scenario.vehicle, k.var)
     servo = scenario.rudders.rate_limit_deg_per_T > 0
     ns = ksim.N_PLANT + (2 if servo else 0)
