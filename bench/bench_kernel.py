@@ -78,7 +78,12 @@ def best_of(fn, repeats: int = 3, clock=time.perf_counter) -> float:
     return min(times)
 
 
-def per_step_single(sc, repeats=3) -> float:
+def _loop_kw(loop):
+    """``loop=`` for a tree whose Simulation and BatchSimulation take it (none before)."""
+    return {} if loop is None else {"loop": loop}
+
+
+def per_step_single(sc, repeats=3, loop=None) -> float:
     """One run's compiled loop (no packing), s per step."""
     try:
         from auvtrack.engine.simulate import Simulation
@@ -86,7 +91,7 @@ def per_step_single(sc, repeats=3) -> float:
         from auvtrack.engine.simulate import simulate
         simulate(sc)
         return best_of(lambda: simulate(sc), repeats, CPU) / sc.settings.n_steps
-    sim = Simulation(sc)
+    sim = Simulation(sc, **_loop_kw(loop))
 
     def run():
         sim.reset()
@@ -103,7 +108,7 @@ def per_step_batch(scs, workers: int, repeats=3, clock=time.perf_counter) -> flo
         (len(scs) * scs[0].settings.n_steps)
 
 
-def per_step_batch_kernel(scs, repeats=3) -> float:
+def per_step_batch_kernel(scs, repeats=3, loop=None) -> float:
     """The batch engine's compiled loop over ``scs`` on one thread (packed once, restarted
     in place before each timing, as :func:`per_step_single` builds its ``Simulation``
     once), s per run-step of process CPU time."""
@@ -111,7 +116,7 @@ def per_step_batch_kernel(scs, repeats=3) -> float:
         from auvtrack.engine.batch import BatchSimulation
     except ImportError:  # a commit before the stepping API (--against)
         return per_step_batch(scs, 1, repeats, CPU)
-    batch = BatchSimulation(scs, workers=1)
+    batch = BatchSimulation(scs, workers=1, **_loop_kw(loop))
     n = scs[0].settings.n_steps
 
     def run():
@@ -137,15 +142,16 @@ def c_side_by_side(n_runs: int, n_steps: int, repeats: int = 3,
 CPU = time.process_time
 
 
-def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3) -> dict:
-    """ns of CPU time per run-step, one thread: single and batch for each law. Run with
-    NUMBA_NUM_THREADS=1 (see :func:`one_thread`), so that the process's CPU time is the one
-    thread's."""
+def step_figures(n_runs: int = 64, t_final: float = 5.0, repeats: int = 3,
+                 loop: str | None = None) -> dict:
+    """ns of CPU time per run-step, one thread: single and batch for each law (in the loop
+    ``loop`` where the tree has a choice). Run with NUMBA_NUM_THREADS=1 (see
+    :func:`one_thread`), so that the process's CPU time is the one thread's."""
     fig = {}
     for name in LAWS:
         sc = scenario(name, t_final)
-        fig[f"{name} single"] = per_step_single(sc, repeats) * 1e9
-        fig[f"{name} batch"] = per_step_batch_kernel(spread(sc, n_runs), repeats) * 1e9
+        fig[f"{name} single"] = per_step_single(sc, repeats, loop) * 1e9
+        fig[f"{name} batch"] = per_step_batch_kernel(spread(sc, n_runs), repeats, loop) * 1e9
     return fig
 
 
@@ -159,8 +165,9 @@ def one_thread(src: Path, **kw) -> dict:
     return json.loads(out)
 
 
-def against(rev: str, rounds: int) -> list[tuple[str, str]]:
-    """This tree and ``rev`` measured alternately (``rounds`` each): rows of cur / prev."""
+def against(rev: str, rounds: int, loop: str | None = None) -> list[tuple[str, str]]:
+    """This tree (in the loop ``loop``) and ``rev`` measured alternately (``rounds`` each):
+    rows of cur / prev."""
     tmp = Path(tempfile.mkdtemp(prefix="auvtrack-prev-"))
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tmp), rev],
                    check=True, capture_output=True)
@@ -168,12 +175,14 @@ def against(rev: str, rounds: int) -> list[tuple[str, str]]:
     try:
         for _ in range(rounds):
             for tag, src in (("prev", tmp / "src"), ("cur", ROOT / "src")):
-                for k, v in one_thread(src).items():
+                kw = {"loop": loop} if tag == "cur" and loop else {}
+                for k, v in one_thread(src, **kw).items():
                     best[tag][k] = min(best[tag].get(k, float("inf")), v)
     finally:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp)],
                        capture_output=True)
-    return [(f"{k}: ns of CPU per run-step, 1 thread, this tree / {rev}",
+    which = f" ({loop} loop)" if loop else ""
+    return [(f"{k}: ns of CPU per run-step, 1 thread, this tree{which} / {rev}",
              f"{best['cur'][k]:.0f} / {best['prev'][k]:.0f} = "
              f"**{best['cur'][k] / best['prev'][k]:.3f}**") for k in best["cur"]]
 
@@ -185,11 +194,13 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the script runs")
     p.add_argument("--against", metavar="REV", help="compare per-step figures with commit REV")
     p.add_argument("--rounds", type=int, default=3, help="alternations for --against")
+    p.add_argument("--loop", choices=("generic", "inlined"),
+                   help="this tree's loop for --against (default: each engine's own choice)")
     args = p.parse_args()
     load0 = os.getloadavg()[0]
     rows = []
     if args.against:
-        rows += against(args.against, args.rounds)
+        rows += against(args.against, args.rounds, args.loop)
         print_rows(rows, load0)
         return
     q = args.quick
