@@ -1,8 +1,10 @@
 """Closed-loop right-hand side and fixed-step RK4 kernels (single run and batch).
 
-The kernels are specialised on a controller's three ``@njit`` functions (see
-``core.controllers``) and a reference function. A run is four bundles (named tuples of
-plain arrays and numbers, so a call passes a handful of arguments):
+The loop takes a law's three functions as arguments (:data:`LAW_TYPES`, first-class
+function types: :data:`GENERIC_LOOP`, compiled once for every law) or is specialised on
+them (:func:`inlined_loop`); the reference (``core.reference``) and the guidance
+(``core.guidance``) are its own. A run is four bundles (named tuples of plain arrays and
+numbers, so a call passes a handful of arguments):
 
 - :class:`RunInputs`: what the run is (law parameters, coefficients, reference, ...);
 - :class:`StepSettings`: how it is integrated (step, steps, hold, saving, noise seed);
@@ -10,7 +12,7 @@ plain arrays and numbers, so a call passes a handful of arguments):
   accumulator, step counter, status), owned by the caller and carried from call to call;
 - :class:`Outputs`: the saved series.
 
-:func:`advance` continues a run by some steps, so a long run is a sequence of short calls
+:func:`_steps` continues a run by some steps, so a long run is a sequence of short calls
 (interruptible, with progress between them) whose result is bit-identical to one call.
 The state X = [x, y, ψ, v, r, δs_actuator, δb_actuator] and Z, the controller's state, are
 integrated together. The loop, :func:`_steps`, is compiled without numba's reference

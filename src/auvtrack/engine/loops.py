@@ -17,7 +17,7 @@ import numba
 from numba.core.errors import NumbaError, NumbaExperimentalFeatureWarning
 from numba.core.typing.typeof import Purpose
 
-from auvtrack.core import CACHE_DIR
+from auvtrack.core import CACHE_DIR, prune_cache
 from auvtrack.core import sim as core
 from auvtrack.control.contract import compiled_law, inlined_law
 
@@ -39,7 +39,8 @@ def _typeof(a):
 
 
 @functools.cache
-def _inlined(cls) -> core.Loop:
+def _inlined() -> core.Loop:
+    """The specialised loop's dispatchers (one specialisation per law in them)."""
     return core.inlined_loop()
 
 
@@ -52,7 +53,7 @@ class LoopChoice:
         self._entries: dict = {}
         if inlined:
             self.law = inlined_law(cls)
-            self.loop = _inlined(cls)
+            self.loop = _inlined()
         else:
             self.law = compiled_law(cls)
             self.loop = core.GENERIC_LOOP
@@ -87,6 +88,7 @@ class LoopChoice:
             if self.inlined:
                 return dispatcher.compile(law_types + types)
             with _compile_lock():  # a second process waits, then loads what the first saved
+                prune_cache()  # other sources' folders, unused for a week
                 return dispatcher.compile(law_types + types)
 
 
