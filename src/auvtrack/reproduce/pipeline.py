@@ -22,8 +22,8 @@ PARTS = {"table1": "table1_report", "table2": "table2_report",
          "beyond": "beyond_report"}
 REPORT_FILES = ("report.html", "report.md")
 
-# The built-in scenarios whose laws each part runs: their kernels are compiled first, on
-# two cores (auvtrack.engine.precompile). A law missing here still compiles when a run needs it.
+# The built-in scenarios whose laws each part runs: they and the loops are compiled first
+# (auvtrack.engine.precompile). A law missing here still compiles when a run needs it.
 _SEED_LAWS = ("seed-ct", "seed-sliding", "seed-adaptive")
 PART_LAWS = {"table1": ("seed-ct",), "table2": ("seed-ct",), "saturation": ("seed-ct",),
              "figures": _SEED_LAWS, "comparison": _SEED_LAWS,
