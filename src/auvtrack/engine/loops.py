@@ -3,8 +3,8 @@
 Every law runs at once in the loop compiled for every law (``core.sim.GENERIC_LOOP``: the
 law's functions are first-class function arguments, compiled alone in a fraction of a
 second; the loop itself compiles once per machine and is then loaded from the disk cache).
-A loop specialised on one law (the law inlined, ``core.sim.inlined_loop``) is faster per
-step but compiles for 15-25 s in each process; a batch long enough to repay that
+A loop specialised on one law (the law inlined, ``core.sim.inlined_loop``) is up to a fifth
+faster per step in a batch but compiles for 20-30 s in each process; a batch long enough to repay that
 (:data:`INLINE_RUN_STEPS`) or one asked to (``loop="inlined"``) uses it. Both give the same
 numbers, bit for bit.
 """
@@ -23,9 +23,9 @@ from auvtrack.control.contract import compiled_law, inlined_law
 
 LOOPS = ("auto", "generic", "inlined")
 # Run-steps (runs × steps) from which "auto" specialises a batch's loop on its law: the
-# generic loop's extra cost (~0.2-0.3 µs a run-step on this machine's class) then exceeds
-# the specialised loop's compile time (~20 s).
-INLINE_RUN_STEPS = 100_000_000
+# generic loop's extra cost (~0.04-0.08 µs a run-step in a batch, bench/bench_loop.py)
+# then exceeds the specialised loop's compile time (~25 s).
+INLINE_RUN_STEPS = 400_000_000
 
 
 def check_loop(loop: str) -> str:
