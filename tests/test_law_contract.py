@@ -35,6 +35,22 @@ def test_every_builtin_law_passes_check_law():
         assert check_law(law) is law
 
 
+def test_every_builtin_laws_params_pickle_by_reference():
+    """Each built-in law's Params is found again in its own module (a campaign's workers
+    receive laws pickled)."""
+    import pickle
+
+    for kind in BUILTIN:
+        if kind in ("lqr", "heading_lqr"):
+            pytest.importorskip("control")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cls = controller_class(kind)
+            p = cls().params()
+        assert type(p).__module__ == cls.__module__
+        assert pickle.loads(pickle.dumps(p)) == p
+
+
 def test_the_fields_a_law_reads_are_the_loops_in_its_units():
     """A compiled law reads the measurement the loop sees (radians, L, U, T), by name."""
     sim = Simulation(short("seed-ct"))

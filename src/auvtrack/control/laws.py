@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import itertools
+import sys
 import warnings
 from dataclasses import dataclass, field
 from collections.abc import Mapping
@@ -46,8 +47,11 @@ DESIGN_FIELDS = ("a11", "a12", "a21", "a22", "g11", "g12", "g21", "g22", "u_U")
 
 
 def params_type(name: str, *fields: str) -> type:
-    """A law's ``Params``: a NamedTuple of the float fields ``fields``."""
-    return NamedTuple(name, [(f, float) for f in fields])
+    """A law's ``Params``: a NamedTuple of the float fields ``fields``, of the caller's
+    module (where it is found again, e.g. by pickle)."""
+    params = NamedTuple(name, [(f, float) for f in fields])
+    params.__module__ = sys._getframe(1).f_globals["__name__"]
+    return params
 
 
 def design_params(design: Coefficients) -> dict[str, float]:
