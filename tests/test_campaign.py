@@ -575,6 +575,20 @@ def test_ctrl_c_keeps_finished_chunks_and_says_how_to_resume(tmp_path, capsys, m
     xr.testing.assert_identical(results(out), results(full))
 
 
+def test_ctrl_c_before_the_first_chunk_says_nothing_was_kept(tmp_path, capsys, monkeypatch):
+    """Interrupted in its first chunk, a campaign keeps no chunk and does not say it does."""
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(campaign_run, "compute_chunk", interrupted)
+    out = tmp_path / "o"
+    code, _, err = cli(["montecarlo", write(tmp_path, SPEC), "--out", out], capsys)
+    assert code == 130 and "kept in" not in err, err
+    assert err.strip().splitlines()[-1].startswith("auvtrack: interrupted; no chunk had "
+                                                   "finished; nothing was kept")
+    assert not list(out.glob("chunks/runs-*.nc"))
+
+
 def test_too_many_workers_is_a_usage_error(tmp_path, capsys):
     out = tmp_path / "o"
     code, _, err = cli(["montecarlo", write(tmp_path, SPEC), "--out", out, "--workers", "100000"],

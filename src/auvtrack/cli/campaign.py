@@ -96,8 +96,13 @@ def montecarlo(args) -> int:
         return 0
     from auvtrack.campaign.store import DiskFull
 
-    cli.on_interrupt(f"finished chunks are kept in {out}/chunks. "
-                     f"Resume with: {_resume_hint(args, out)}")
+    def kept() -> str:
+        if any((out / "chunks").glob("runs-*.nc")):
+            return (f"finished chunks are kept in {out}/chunks. "
+                    f"Resume with: {_resume_hint(args, out)}")
+        return "no chunk had finished; nothing was kept (run the same command to start again)"
+
+    cli.on_interrupt(kept)
     try:
         result = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler,
                               task_threads=args.task_threads, progress=args.progress,

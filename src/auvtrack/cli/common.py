@@ -92,15 +92,18 @@ _RERUN = "no file was left half-written; run the same command again"
 _ON_INTERRUPT = [_RERUN]  # what the interrupted line says about resuming
 
 
-def on_interrupt(hint: str) -> None:
+def on_interrupt(hint) -> None:
     """What ``auvtrack: interrupted; ...`` says if Ctrl-C stops the command from now on
-    (what was kept and how to resume); said even when the worker has to be left behind."""
+    (what was kept and how to resume; a callable is asked then, so that it says what is
+    there); said even when the worker has to be left behind."""
     _ON_INTERRUPT[0] = hint
 
 
 def _interrupted() -> None:
     sys.stdout.flush()
-    print(f"auvtrack: interrupted; {one_line(_ON_INTERRUPT[0])}", file=sys.stderr, flush=True)
+    hint = _ON_INTERRUPT[0]
+    print(f"auvtrack: interrupted; {one_line(hint() if callable(hint) else hint)}",
+          file=sys.stderr, flush=True)
 
 
 def reset() -> _Warnings:
