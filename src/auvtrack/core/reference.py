@@ -58,8 +58,8 @@ def _sines_eval(t, sines, ch, q, dq, ddq):
 def reference_at(t, sines, offset, breaks, coefs, npieces, out):
     """Fill ``out`` with [y_d, ẏ_d, ÿ_d, ψ_d, ψ̇_d, ψ̈_d]: offsets, piecewise polynomials
     (channels with ``npieces`` > 0) and sums of sines. The one kernel of every built-in
-    reference, so that each law compiles once whatever its reference (a sines-only
-    twin cost a second ~18 s compile of the RK4 loop for 1-2 % of a run-step)."""
+    reference, so that the RK4 loop compiles once whatever the reference (a sines-only
+    twin cost a second ~18 s compile of the loop for 1-2 % of a run-step)."""
     for ch in range(2):
         q, dq, ddq = 0.0, 0.0, 0.0
         if npieces[ch] > 0:
