@@ -3,6 +3,9 @@
 # make bench — the speed benchmarks (figures go into docs/performance.md)
 # make docs  — the documentation site, built strict into ./site
 PYTHON ?= python3
+# a process imports numpy, scipy, xarray and matplotlib from cached bytecode only if it was
+# written once: a machine that forbids writing it compiles them again in every process (~6 s)
+unexport PYTHONDONTWRITEBYTECODE
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 

@@ -139,7 +139,9 @@ print(json.dumps({"y_d": table[-1, 2].tolist(),
 
 
 def tabled(src, cache, amplitude):
-    env = dict(os.environ, PYTHONPATH=str(src), AUVTRACK_CACHE_DIR=str(cache))
+    env = dict(os.environ, PYTHONPATH=str(src))
+    if cache is not None:
+        env["AUVTRACK_CACHE_DIR"] = str(cache)
     out = subprocess.run([sys.executable, "-c", TABLE, str(amplitude)], env=env,
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
@@ -176,7 +178,7 @@ def test_an_edited_helper_and_constant_of_another_module_recompile_a_kernel(tmp_
     assert before["misses"] >= 1 and again["misses"] == 0  # the cache works at all
     _scale_amplitudes(src)
     after = tabled(src, cache, 1.5)
-    doubled = tabled(ROOT / "src", tmp_path / "main-cache", 3.0)
+    doubled = tabled(ROOT / "src", None, 3.0)  # the package's own cache
     assert after["misses"] >= 1
     assert after["y_d"] == doubled["y_d"] != before["y_d"]
 

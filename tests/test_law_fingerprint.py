@@ -113,16 +113,26 @@ def test_law_files_are_the_law_and_its_helpers(tmp_path, monkeypatch):
     assert law_fingerprint(load_spec(str(builtin))) == ("built-in", ())
 
 
-def test_editing_a_users_law_recomputes_the_campaigns_chunks(tmp_path, capsys):
-    """Three processes on one folder: computed, reused, and (the law's module edited, its
-    gains scaled by 0.8) computed again — then equal to the built-in computed torque with
-    λ = 4 instead of 5 (an independent law), run by run."""
+def _in_process(tmp_path, spec, out, monkeypatch, capsys):
+    """The campaign in this process, the law imported afresh from ``tmp_path``."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name in ("fp_law", "fp_kernels", "fp_helpers"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    capsys.readouterr()
+    assert main(["montecarlo", str(spec), "--out", str(out), "--no-progress"]) == 0
+    return capsys.readouterr().out
+
+
+def test_editing_a_users_law_recomputes_the_campaigns_chunks(tmp_path, monkeypatch, capsys):
+    """One folder: computed, reused, and, in a new process with the law's module edited
+    (its gains scaled by 0.8), computed again — then equal to the built-in computed torque
+    with λ = 4 instead of 5 (an independent law), run by run."""
     _write_law(tmp_path, 1.0)
     spec, out = tmp_path / "mine.toml", tmp_path / "mc"
     spec.write_text(SPEC.format(kind="fp_law:ScaledCT", lam=5.0))
-    assert "computed 2 chunks, reused 0" in _campaign(tmp_path, spec, out).stdout
+    assert "computed 2 chunks, reused 0" in _in_process(tmp_path, spec, out, monkeypatch, capsys)
     first = _rms(out)
-    assert "computed 0 chunks, reused 2" in _campaign(tmp_path, spec, out).stdout
+    assert "computed 0 chunks, reused 2" in _in_process(tmp_path, spec, out, monkeypatch, capsys)
     (tmp_path / "fp_law.py").write_text(LAW.format(scale=0.8))
     again = _campaign(tmp_path, spec, out)
     assert "computed 2 chunks, reused 0" in again.stdout
