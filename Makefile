@@ -20,7 +20,7 @@ $(VENV)/.installed-demo: pyproject.toml
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --no-compile -e '.[test,bench,nmpc,envs,video]'
+	$(PY) -m pip install -q --no-compile -e '.[test,bench,nmpc,envs,video,ros]'
 	touch $@ $(VENV)/.installed-demo
 
 demo: $(VENV)/.installed-demo
@@ -41,6 +41,7 @@ bench: $(VENV)/.installed
 	$(PY) bench/bench_peers.py
 	$(PY) bench/bench_identify.py
 	$(PY) bench/bench_refusals.py
+	$(PY) bench/bench_ros2.py
 
 docs: $(VENV)/.installed
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site

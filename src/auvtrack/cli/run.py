@@ -24,9 +24,12 @@ def add_arguments(p):
                         "a law (t_T, measurement, reference, actuators) -> (stern_deg, "
                         "bow_deg) or a zero-argument factory of one, sampled every "
                         "settings.control_period (default 0.05 T)")
+    p.add_argument("--rosbag", type=Path, metavar="DIR",
+                   help="also write the run as a rosbag2 (MCAP) in DIR: one message per saved "
+                        "sample on the auvtrack topics (needs the ros extra)")
 
 
-RUN_FILES = ("timeseries.csv", "metrics.json", "figure.png")
+RUN_FILES = ("timeseries.csv", "metrics.json", "figure.png", "updates.csv")
 
 
 def run_record(result, units: str = "normalized") -> dict:
@@ -59,6 +62,9 @@ def write_run_files(out_dir: Path, result, units: str = "normalized") -> bool:
     files = {"timeseries.csv": io.csv_text(table).encode(),
              "metrics.json": io.to_json(run_record(result, units)).encode(),
              "figure.png": run_figure(result, _title(result))}
+    if hasattr(result, "updates_table"):  # a law on the estimate: the filter's updates
+        files["updates.csv"] = io.csv_text(si.columns(result.updates_table(),
+                                                      result.scenario.vehicle, units)).encode()
     return io.replace_result_set(out_dir, files)
 
 
@@ -78,7 +84,7 @@ def _fmt(value, spec=".4g") -> str:
 def run(args) -> int:
     from auvtrack.config import files as io
     from auvtrack.config.scenarios import load_scenario
-    from auvtrack.engine.simulate import simulate
+    from auvtrack.engine.entry import simulate
 
     scenario = load_scenario(args.scenario, args.set)
     python_law = _python_law(args.python_law, scenario) if args.python_law else None
@@ -94,6 +100,8 @@ def run(args) -> int:
         if scenario.settings.save_every == 0:
             raise UsageError("--animate needs saved samples (settings.save_every > 0)")
         output_dir(args.animate.parent, "--animate", files=(args.animate.name,))
+    if args.rosbag is not None:
+        _check_rosbag(args.rosbag, scenario)
     inputs_checked()
     with run_progress() as progress:
         if python_law is None:
@@ -113,6 +121,10 @@ def run(args) -> int:
     finally:
         if staged is not None:
             Path(staged[1]).unlink(missing_ok=True)
+    if args.rosbag is not None:
+        from auvtrack.config.rosbag import write_result_bag
+
+        write_result_bag(result, args.rosbag)
     m = result.metrics
     sat = m["saturated_fraction"]
     if args.json:
@@ -137,7 +149,22 @@ def run(args) -> int:
               f"{out}: {', '.join(RUN_FILES)}")
     if args.animate is not None:
         print(f"  wrote {args.animate} ({frames} frames)")
+    if args.rosbag is not None:
+        print(f"  wrote the rosbag2 {args.rosbag} ({len(result.t)} samples)")
     return 0
+
+
+def _check_rosbag(path: Path, scenario) -> None:
+    """--rosbag DIR before the run: rosbags importable, a new folder or an earlier bag,
+    samples to write."""
+    from auvtrack.config.rosbag import is_bag, require_rosbags
+
+    require_rosbags()
+    if path.exists() and not is_bag(path):
+        raise UsageError(f"--rosbag {path}: exists and is not a rosbag2 folder (give a new "
+                         "folder; an earlier bag is replaced whole)")
+    if scenario.settings.save_every == 0:
+        raise UsageError("--rosbag needs saved samples (settings.save_every > 0)")
 
 
 def _stage_animation(result, path: Path) -> tuple[int, Path]:
@@ -183,7 +210,7 @@ def _python_law(target: str, scenario):
 
 def _run_python_law(scenario, python_law, progress):
     from auvtrack.control.python_law import LawError
-    from auvtrack.engine.python_loop import simulate_python
+    from auvtrack.engine.entry import simulate_python
 
     law, source, digest = python_law
     try:

@@ -115,6 +115,11 @@ def read_log(path, vehicle, columns: dict[str, str] | None = None) -> Log:
     """A CSV log file read into :class:`Log` (one-line :class:`ConfigError` if bad)."""
     path = Path(path)
     label = str(path)
+    if path.is_dir() or path.suffix == ".mcap":  # a rosbag2 (auvtrack.config.rosbag)
+        from auvtrack.config import files, rosbag
+
+        text = files.csv_text(rosbag.bag_log_columns(path, vehicle))
+        return parse_log(text, vehicle, label, columns, rosbag.bag_sha256(path))
     try:
         data = path.read_bytes()
     except OSError as e:
