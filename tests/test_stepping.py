@@ -190,14 +190,16 @@ def test_batch_held_commands_and_reset():
 
 
 def test_simulate_batch_is_exported_from_the_root_and_the_batch_engine_only():
-    """``from auvtrack import simulate, simulate_batch``; the batch engine's own module is
-    ``auvtrack.engine.batch``, and ``engine.simulate`` (below it in the layers) holds no
-    alias of it."""
+    """``from auvtrack import simulate, simulate_batch`` are the entry points of
+    ``auvtrack.engine.entry`` (which fly a scenario with an ``[estimator]`` on its estimate);
+    the batch engine's own module is ``auvtrack.engine.batch``, and ``engine.simulate``
+    (below it in the layers) holds no alias of it."""
     import auvtrack
     from auvtrack import simulate as root_simulate
     from auvtrack import simulate_batch as root_batch
-    assert root_simulate is simulate_module.simulate is simulate
-    assert root_batch is simulate_batch and root_batch.__module__ == "auvtrack.engine.batch"
+    from auvtrack.engine import entry
+    assert root_simulate is entry.simulate and root_batch is entry.simulate_batch
+    assert simulate_batch.__module__ == "auvtrack.engine.batch"
     assert {"simulate", "simulate_batch"} <= set(auvtrack.__all__)
     assert not hasattr(simulate_module, "simulate_batch")
 

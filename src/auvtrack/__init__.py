@@ -30,10 +30,10 @@ _API = {
     "Initial": "auvtrack.engine.simulate",
     "Result": "auvtrack.engine.simulate",
     "Simulation": "auvtrack.engine.simulate",
-    "simulate": "auvtrack.engine.simulate",
-    "simulate_batch": "auvtrack.engine.batch",
+    "simulate": "auvtrack.engine.entry",
+    "simulate_batch": "auvtrack.engine.entry",
     "BatchSimulation": "auvtrack.engine.batch",
-    "simulate_python": "auvtrack.engine.python_loop",
+    "simulate_python": "auvtrack.engine.entry",
     "load_scenario": "auvtrack.config.scenarios",
     # the model
     "Vehicle": "auvtrack.model.vehicle",

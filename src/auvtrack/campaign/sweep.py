@@ -20,7 +20,8 @@ from auvtrack.control.laws import SPRWarning
 from auvtrack.core import sim as core
 from auvtrack.engine.simulate import Scenario
 from auvtrack.model import keys as paths
-from auvtrack.engine.batch import simulate_batch, thread_count
+from auvtrack.engine.batch import thread_count
+from auvtrack.engine.entry import simulate_batch
 from auvtrack.campaign.chunks import metric_columns
 from auvtrack.engine.progress import Progress
 from auvtrack.config.spec import METRIC_NAMES

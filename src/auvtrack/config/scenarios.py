@@ -31,7 +31,8 @@ REFERENCES = {"sines": SumOfSines, "waypoints": Waypoints, "path": PathReference
 TABLES = {"initial": Initial, "rudders": Rudders, "noise": SensorNoise, "settings": Settings,
           "current": Current}
 LISTS = {"disturbances": StepDisturbance, "variations": ParameterVariation}
-TOP_KEYS = ("name", "description", "vehicle", "controller", "reference", *TABLES, *LISTS)
+TOP_KEYS = ("name", "description", "vehicle", "controller", "reference", *TABLES, *LISTS,
+            "estimator", "sensors")
 
 
 def builtin_dir():
@@ -179,9 +180,11 @@ def from_mapping(data: dict, label: str) -> Scenario:
                                                          f"{label}: vehicle")
     vehicle = kwargs["vehicle"] = vehicle_from_mapping(vehicle_map, f"{label}: vehicle")
     settings = data.get("settings")
+    units_si = False
     if isinstance(settings, dict) and "units" in settings:  # an SI file: see units.py
         if check_units(settings["units"], f"{label}: settings.units") == "si":
             data = scenario_to_normalized(data, vehicle, label)
+            units_si = True
     for key, registry in (("controller", CONTROLLERS), ("reference", REFERENCES)):
         if key in data:
             table = dict(data[key]) if isinstance(data[key], dict) else None
@@ -212,6 +215,8 @@ def from_mapping(data: dict, label: str) -> Scenario:
             if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
                 raise ConfigError(f"{label}: {key} must be an array of tables ([[{key}]])")
             kwargs[key] = tuple(build(cls, x, f"{label}: {key}[{i}]") for i, x in enumerate(items))
+    if "estimator" in data or "sensors" in data:  # the navigation filter (model.sensors)
+        _estimator_tables(data, kwargs, vehicle, units_si, label)
     shaping = None
     if isinstance(data.get("reference"), dict):
         shaping = reference_shaping(data["reference"], f"{label}: reference")
@@ -227,6 +232,30 @@ def from_mapping(data: dict, label: str) -> Scenario:
     except ArithmeticError as e:
         raise out_of_range(label, {}, e) from None
     return scenario
+
+
+def _estimator_tables(data: dict, kwargs: dict, vehicle, si: bool, label: str) -> None:
+    """``[estimator]`` and ``[[sensors]]`` (``auvtrack.model.sensors``) into ``kwargs``; a
+    filter needs sensors, and ``[noise]`` beside it may only set the seed."""
+    from auvtrack.model.sensors import estimator_from_mapping, sensors_from_list
+
+    if "sensors" in data:
+        kwargs["sensors"] = sensors_from_list(data["sensors"], f"{label}: sensors", vehicle, si)
+    if "estimator" not in data:
+        raise ConfigError(f"{label}: [[sensors]] without [estimator] (the filter that fuses "
+                          "them)")
+    kwargs["estimator"] = estimator_from_mapping(data["estimator"], f"{label}: estimator",
+                                                 vehicle, si)
+    if not kwargs.get("sensors"):
+        raise ConfigError(f"{label}: [estimator] needs [[sensors]]")
+    noise = kwargs.get("noise")
+    if noise is not None and any(noise.std()):
+        raise ConfigError(f"{label}: noise: with [estimator] the sensors carry their noise; "
+                          "[noise] may only set seed")
+    settings = kwargs.get("settings")
+    if settings is None or not settings.control_period > 0:
+        raise ConfigError(f"{label}: [estimator] needs settings.control_period > 0 (the law "
+                          "is sampled and held on the estimate)")
 
 
 def reference_shaping(table: dict, where: str) -> Shaping:
@@ -317,4 +346,8 @@ def load_nmpc_scenario(source: str):
         raise ConfigError(f"{label}: controller.kind must be \"nmpc\"")
     config = build(NMPC, table, f"{label}: controller")
     rest = {k: v for k, v in data.items() if k != "controller"}
+    if "estimator" in rest or "sensors" in rest:
+        raise ConfigError(f"{label}: [estimator]: the NMPC baseline flies on the true state, "
+                          "not on a filter's estimate (not supported); remove [estimator] "
+                          "and [[sensors]]")
     return from_mapping(rest, label), config

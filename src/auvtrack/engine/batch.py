@@ -27,7 +27,7 @@ from numba.core.typing.typeof import Purpose
 from auvtrack.core import sim as core
 from auvtrack.engine.loops import check_loop, choose
 from auvtrack.engine.simulate import (KernelInputs, PieceSizer, Result, Scenario, allocate_outputs,
-                        allocate_states, metrics_from, result_from, row)
+                        allocate_states, metrics_from, refuse_estimator, result_from, row)
 
 # The threading layer hands each thread one contiguous block of runs (OpenMP's static
 # schedule; numba's parallel chunk size does not make it dynamic). Runs that fail early are
@@ -54,6 +54,8 @@ class BatchResult:
 
     def result(self, i: int) -> Result:
         """Run ``i`` as a :class:`Result` (needs series: ``save_every`` != 0)."""
+        if isinstance(self._saved[i], Result):  # a run on the estimate (engine.estimated)
+            return self._saved[i]
         if self._saved[i] is None:
             raise ValueError("no series were saved (simulate_batch with save_every=0)")
         out, st, r = self._saved[i]
@@ -212,6 +214,8 @@ class BatchSimulation:
                  workers: int | None = None, run_ids: Sequence[int] | None = None,
                  loop: str = "auto"):
         self.scenarios = list(scenarios)
+        for sc in self.scenarios:  # stepped together on the true state
+            refuse_estimator(sc, "BatchSimulation")
         self.loop = check_loop(loop)
         n = len(self.scenarios)
         self.run_ids = (np.zeros(n, dtype=np.int64) if run_ids is None
@@ -274,6 +278,7 @@ class BatchSimulation:
             if len(scenarios) != len(indices):
                 raise ValueError(f"{len(indices)} indices but {len(scenarios)} scenarios")
             for i, sc in zip(indices, scenarios):
+                refuse_estimator(sc, "BatchSimulation")
                 self.scenarios[i] = sc
         if inputs is not None:
             if run_ids is not None:
@@ -448,6 +453,7 @@ def simulate_batch(scenarios: Sequence[Scenario], save_every: int | None = 0,
     or on how scenarios are grouped. Runs in pieces of about ``PIECE_SECONDS`` (Ctrl-C is
     honoured between them); ``progress(runs_done, n_runs)`` is called after each piece.
     ``loop``: "generic", "inlined" or "auto" (``auvtrack.engine.loops``; never a different
-    number).
+    number). Laws fly on the true state: a scenario with an ``[estimator]`` is refused here
+    and flown on its estimate by ``auvtrack.simulate_batch`` (``auvtrack.engine.entry``).
     """
     return BatchSimulation(scenarios, save_every, workers, run_ids, loop).run(progress)

@@ -38,7 +38,7 @@ from auvtrack.schema import ConfigError
 from auvtrack.control.laws import Controller, SPRWarning
 from auvtrack.core.vehicle import COEFF_NAMES
 from auvtrack.model.vehicle import RUDDER_DERIVATIVES
-from auvtrack.engine.simulate import KernelInputs, Scenario
+from auvtrack.engine.simulate import KernelInputs, Scenario, refuse_estimator
 from auvtrack.model import keys
 from auvtrack.model import keys as paths
 
@@ -224,6 +224,7 @@ def _pad_concat(parts: list[np.ndarray]) -> np.ndarray:
 def stacked_inputs(spec, runs: np.ndarray, values: dict) -> tuple[KernelInputs, int]:
     """(the kernel inputs of ``runs``, stacked in their order; how many runs were built as
     scenarios). ``values``: ``spec.draw(runs)``."""
+    refuse_estimator(spec.base, "a campaign (auvtrack montecarlo)")
     runs = np.asarray(runs, np.int64)
     combos, which = _combos(spec, values, runs.size)
     if len(combos) > MAX_GROUPS:

@@ -106,7 +106,8 @@ def simulate_python(scenario: Scenario, law: Callable, control_period: float | N
     scenario's controller is a :class:`PythonLaw` recording ``source``). A command that is
     not two finite angles raises :class:`LawError`; Ctrl-C (``auvtrack.engine.interrupt``) is
     honoured between samples; ``progress(step, n_steps)`` is called every
-    PROGRESS_EVERY_S at most, and at the end.
+    PROGRESS_EVERY_S at most, and at the end. The law flies on the true state (a scenario
+    with an ``[estimator]``: ``auvtrack.simulate_python``, ``auvtrack.engine.entry``).
     """
     sc = python_scenario(scenario, law, control_period, source, source_sha256)
     steps = sc.settings.hold_every

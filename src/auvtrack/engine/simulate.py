@@ -29,6 +29,7 @@ from auvtrack.control.contract import compiled_law
 from auvtrack.engine.loops import choose
 from auvtrack.model.disturbances import ParameterVariation, SensorNoise, StepDisturbance, variation_table
 from auvtrack.model.references import Reference, SumOfSines
+from auvtrack.model.sensors import DVL, Compass, Estimator, Gyro, PositionFix
 from auvtrack.model.vehicle import Vehicle
 
 STATE_COLUMNS = ("x_L", "y_L", "psi_deg", "v_U", "r_deg_per_T", "delta_s_servo_deg",
@@ -137,6 +138,8 @@ class Scenario:
     noise: SensorNoise = field(default_factory=SensorNoise)
     settings: Settings = field(default_factory=Settings)
     current: Current = field(default_factory=Current)
+    estimator: Estimator | None = None  # a navigation filter: the law flies on its estimate
+    sensors: tuple[Compass | Gyro | DVL | PositionFix, ...] = ()  # what the filter fuses
 
     def __post_init__(self):
         if getattr(self.controller, "needs_two_rudders", True):
@@ -462,6 +465,7 @@ class Simulation:
 
     def __init__(self, scenario: Scenario, run_id: int = 0, save_every: int | None = None,
                  loop: str = "generic"):
+        refuse_estimator(scenario, "this loop")  # it would fly the law on the true state
         self.scenario = scenario
         self._loop = choose(type(scenario.controller), "generic" if loop == "auto" else loop, 0)
         self._inputs = scenario.kernel_inputs(run_id)
@@ -585,9 +589,23 @@ class Simulation:
         return result_from(self.scenario, self._out, self._state)
 
 
+def refuse_estimator(scenario: Scenario, what: str) -> None:
+    """ConfigError (one line) if ``scenario`` has an ``[estimator]``: ``what`` flies its law
+    on the true state, which would silently ignore the navigation filter."""
+    if scenario.estimator is not None:
+        from auvtrack.schema import ConfigError
+
+        raise ConfigError(f"{scenario.name}: [estimator]: {what} flies the law on the true "
+                          "state, not on the filter's estimate (not supported); run the "
+                          "scenario with `auvtrack run`, simulate or simulate_batch, or "
+                          "remove [estimator] and [[sensors]]")
+
+
 def simulate(scenario: Scenario, run_id: int = 0,
              progress: Callable[[int, int], None] | None = None) -> Result:
     """Run one scenario with the compiled RK4 kernel; ``run_id`` selects the sensor-noise
     stream (run i of a campaign draws the noise of run_id = i). ``progress(step, n_steps)``
-    is called between pieces of the run (each about PIECE_SECONDS of work)."""
+    is called between pieces of the run (each about PIECE_SECONDS of work). The law flies
+    on the true state: a scenario with an ``[estimator]`` is refused here and flown on its
+    estimate by ``auvtrack.simulate`` (``auvtrack.engine.entry``)."""
     return Simulation(scenario, run_id).run(progress)

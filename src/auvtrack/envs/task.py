@@ -342,6 +342,10 @@ def load_task(scenario=None, spec=None, control_period: float | None = None,
         base = scenario if isinstance(scenario, Scenario) else load_scenario(str(scenario))
         label = base.name
     check_limited(base, label)
+    if base.estimator is not None:  # the observation would be the true state
+        raise ConfigError(f"{label}: [estimator]: the Gymnasium environment observes the true "
+                          "state, not the filter's estimate (not supported); remove "
+                          "[estimator] and [[sensors]]")
     s = base.settings
     period = control_period
     if period is None:

@@ -13,7 +13,8 @@ from auvtrack.model import shaping
 from auvtrack.control.laws import SPRWarning
 from auvtrack.model.references import SHAPING_MODES, Shaping
 from auvtrack.config.scenarios import builtin_names, load_scenario
-from auvtrack.engine.simulate import Scenario, simulate
+from auvtrack.engine.entry import simulate
+from auvtrack.engine.simulate import Scenario
 from auvtrack.feasibility.analysis import slow_down
 
 LIMIT_DEG = 30.0

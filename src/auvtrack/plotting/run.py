@@ -111,8 +111,10 @@ def _error_panels(result: Result):
 def run_figure(result: Result, title: str | None = None) -> bytes:
     """(a) ψ̃, (b) ỹ (or the cross-track error), (c) δs, (d) δb (command dashed, applied
     solid), (e) the top-down track."""
-    fig = plt.figure(figsize=(10, 10.5))
-    grid = fig.add_gridspec(3, 2, height_ratios=(1, 1, 1.5))
+    estimated = "y_est_L" in result._columns  # a law on a navigation filter's estimate
+    fig = plt.figure(figsize=(10, 14 if estimated else 10.5))
+    grid = fig.add_gridspec(4 if estimated else 3, 2,
+                            height_ratios=(1, 1, 1.5, 1) if estimated else (1, 1, 1.5))
     axes = [fig.add_subplot(grid[i // 2, i % 2]) for i in range(4)]
     for ax in axes[1:]:
         ax.sharex(axes[0])
@@ -135,9 +137,30 @@ def run_figure(result: Result, title: str | None = None) -> bytes:
     top.set_title(f"(e) top-down track, hull outlines at equal time intervals{drawn}",
                   fontsize=10)
     top.legend(loc="best", fontsize=8)
+    if estimated:
+        _estimate_panels(fig, grid, result, axes[0])
     fig.suptitle(title or f"{result.scenario.name}: {result.metrics['verdict']}", fontsize=11)
     fig.tight_layout()
     return png_bytes(fig)
+
+
+def _estimate_panels(fig, grid, result, share) -> None:
+    """(f) y, (g) ψ: the filter's estimate minus the truth, with its ±2σ band (a
+    consistent filter keeps the error inside about 95 % of the time)."""
+    t = result.t
+    for i, (stem, unit, label) in enumerate((("y", "L", "(f) y estimate - truth [L]"),
+                                             ("psi", "deg", "(g) psi estimate - truth [deg]"))):
+        ax = fig.add_subplot(grid[3, i], sharex=share)
+        err = result.column(f"{stem}_est_{unit}") - result.column(f"{stem}_{unit}")
+        if stem == "psi":
+            err = (err + 180.0) % 360.0 - 180.0
+        band = 2.0 * result.column(f"{stem}_est_std_{unit}")
+        ax.fill_between(t, -band, band, color="tab:blue", alpha=0.2, lw=0, label="±2σ")
+        ax.plot(t, err, lw=0.8, color="tab:red", label="estimate - truth")
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel("t [T = L/U]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
 
 
 # --- animation ----------------------------------------------------------------------

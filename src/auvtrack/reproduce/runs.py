@@ -11,7 +11,8 @@ from auvtrack.model.actuators import Rudders
 from auvtrack.control.laws import ComputedTorque, Controller, SPRWarning
 from auvtrack.model.references import Reference
 from auvtrack.config.scenarios import load_scenario
-from auvtrack.engine.simulate import Initial, Result, Scenario, Settings, simulate
+from auvtrack.engine.entry import simulate
+from auvtrack.engine.simulate import Initial, Result, Scenario, Settings
 from auvtrack.engine.progress import QUIET, Parts
 
 UNLIMITED = Rudders(limit_deg=math.inf)
