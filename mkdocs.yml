@@ -82,18 +82,21 @@ nav:
       - Prototyping in plain Python: tutorials/plain-python.md
       - Gymnasium: tutorials/gymnasium.md
       - Identifying your vehicle: tutorials/identify.md
+      - Robust tuning: tutorials/tuning.md
   - How-to guides:
       - how-to/index.md
       - Scenario files and --set: how-to/scenario-files.md
       - SI units: how-to/si-units.md
       - Vehicles: how-to/vehicles.md
       - Ocean currents: how-to/currents.md
+      - Sensors and navigation filter: how-to/estimation.md
       - Paths: how-to/paths.md
       - Maneuvers: how-to/maneuvers.md
       - Feasibility and shaping: how-to/feasibility.md
       - NMPC: how-to/nmpc.md
       - python-control: how-to/python-control.md
       - Dask: how-to/dask.md
+      - ROS 2 and rosbag2: how-to/ros2.md
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md
@@ -106,6 +109,7 @@ nav:
       - explanation/index.md
       - The model and the seed's printed errors: explanation/model.md
       - The rudder unit: explanation/rudder-unit.md
+      - "Fig. 4: sliding control against the 20 % disturbance": explanation/fig4-disturbance.md
       - Currents and relative velocity: explanation/currents.md
       - The batch engine's determinism: explanation/determinism.md
       - The shape of the code: explanation/architecture.md

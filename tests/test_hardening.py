@@ -592,3 +592,227 @@ def test_a_package_with_broken_entry_point_metadata_breaks_nothing(tmp_path):
     assert p.returncode == 0, p.stderr
     assert finite_json(p.stdout)["maneuver"] == "zigzag"
     assert len(lines) == 1 and lines[0].startswith("auvtrack: warning: numba could not read")
+
+
+# --- the remaining items ------------------------------------------------------------------------
+
+CAMPAIGN = """\
+name = "grow"
+scenario = "seed-ct"
+set = ["settings.t_final=1"]
+runs = 8
+seed = 3
+chunk_runs = 8
+series_interval_T = 0.5
+
+[uncertain]
+u = {dist = "uniform", low = 0.8, high = 1.2}
+initial.psi_deg = {dist = "normal", mean = 20.0, std = 5.0}
+"""
+FINAL = ("aggregate.json", "figure.png", "results.nc", "summary.csv",
+         "summary.csv-metadata.json")
+# a montecarlo killed (SIGKILL, no clean-up) while it writes its final files: at the write of
+# results.nc of all the runs, or (where renameat2 cannot swap) between the two renames
+KILLED_MONTECARLO = """\
+import os, signal, sys
+import xarray as xr
+from auvtrack.cli import main
+from auvtrack.config import files
+
+def kill():
+    os.kill(os.getpid(), signal.SIGKILL)
+
+if sys.argv[1] == "results":
+    to_netcdf = xr.Dataset.to_netcdf
+    def killed_at_the_combined_results(self, *args, **kwargs):
+        if self.sizes.get("run") == int(sys.argv[3]):
+            kill()
+        return to_netcdf(self, *args, **kwargs)
+    xr.Dataset.to_netcdf = killed_at_the_combined_results
+else:
+    files.exchange = lambda a, b: False
+    rename = os.rename
+    def killed_between_the_renames(a, b):
+        if str(b) == sys.argv[2]:
+            kill()
+        rename(a, b)
+    os.rename = killed_between_the_renames
+main(["montecarlo", "spec.toml", "--out", sys.argv[2], "--runs", sys.argv[3], "--no-progress"])
+"""
+
+
+def _final_set(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.name in FINAL}
+
+
+def test_growing_a_campaign_swaps_its_final_set_in_at_once(capsys, tmp_path, monkeypatch):
+    """--runs 8 then --runs 9 into the same folder formerly deleted the five final files
+    and wrote them one by one. Now, at the one step that swaps them (RENAME_EXCHANGE), the
+    folder still holds the whole old set and the staging folder the whole new one."""
+    from auvtrack.config import files
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.toml").write_text(CAMPAIGN)
+    out = tmp_path / "d"
+    assert cli(capsys, "montecarlo", "spec.toml", "--out", out, "--no-progress")[0] == 0
+    old, seen, exchange = _final_set(out), [], files.exchange
+
+    def watched(a, b):
+        seen.append((_final_set(Path(b)), _final_set(Path(a)),
+                     sorted(p.name for p in (Path(a) / "chunks").iterdir())))
+        return exchange(a, b)
+
+    monkeypatch.setattr(files, "exchange", watched)
+    code, stdout, err = cli(capsys, "montecarlo", "spec.toml", "--out", out, "--runs", "9",
+                            "--no-progress")
+    assert code == 0 and "computed 1 chunks, reused 1" in stdout
+    ((before, staged, chunks),) = seen
+    assert before == old and sorted(staged) == sorted(FINAL) and staged == _final_set(out)
+    assert staged["summary.csv"].decode().count("\n") == 1 + 9  # the header and 9 runs
+    assert chunks == sorted(p.name for p in (out / "chunks").iterdir()) and len(chunks) == 4
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "spec.toml"]  # nothing left
+
+
+@pytest.mark.slow  # a subprocess that imports and loads everything (10-15 s)
+@pytest.mark.parametrize("point", ["results", "renames"])
+def test_growing_a_campaign_killed_at_its_final_write_keeps_one_set(capsys, tmp_path,
+                                                                    monkeypatch, point):
+    """--runs 8 then --runs 9 into the same folder formerly deleted the five final files
+    and wrote them one by one: a kill in between left a 9-run summary.csv beside no
+    results.nc. Now the old set stays whole (or is put back at the next start)."""
+    from auvtrack.campaign.chunks import code_fingerprint
+
+    code_fingerprint.cache_clear()  # of the source as it is now, as the subprocess reads it
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.toml").write_text(CAMPAIGN)
+    out, grown = tmp_path / "d", tmp_path / "grown"
+    assert cli(capsys, "montecarlo", "spec.toml", "--out", out, "--no-progress")[0] == 0
+    old = _final_set(out)
+    assert sorted(old) == sorted(FINAL)
+    # the 9th run's chunk computed here (the same campaign): the killed process only writes
+    assert cli(capsys, "montecarlo", "spec.toml", "--out", grown, "--runs", "9",
+               "--no-progress")[0] == 0
+    for chunk in (grown / "chunks").glob("runs-0000008-0000009.nc*"):
+        (out / "chunks" / chunk.name).write_bytes(chunk.read_bytes())
+    p = subprocess.run([sys.executable, "-c", KILLED_MONTECARLO, point, str(out), "9"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == -9, p.stderr
+    if point == "renames":  # out/ moved aside whole, the new set not yet in its place
+        assert not out.exists()
+        (aside,) = tmp_path.glob(".d.*.old/d")
+        assert _final_set(aside) == old
+    else:
+        assert _final_set(out) == old
+    code, stdout, err = cli(capsys, "montecarlo", "spec.toml", "--out", out, "--runs", "9",
+                            "--no-progress")
+    assert code == 0 and "computed 0 chunks, reused 2" in stdout
+    assert _final_set(out) == _final_set(grown)  # the whole new set
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "grown", "spec.toml"]
+
+
+def _finite_outputs(code, out, err, folder: Path | None):
+    """Exit 0 with nothing on stderr and finite outputs, or one line and exit 2."""
+    if code == 2:
+        one_line_error(code, err)
+        return
+    assert code == 0 and err == [], err
+    if folder is None:
+        finite_json(out)
+        return
+    finite_json((folder / "metrics.json").read_text())
+    cells = (folder / "timeseries.csv").read_text().lower().replace("\n", ",").split(",")
+    assert not {"nan", "inf", "-inf"} & set(cells)
+
+
+@pytest.mark.parametrize("scenario,assignment", [
+    ("seed-ct", "controller.lambda=[5,1e308]"),
+    ("seed-ct", "controller.lambda=[1e12,1e12]"),
+    ("seed-ct", "coefficients.N_r=-1e12"),
+    ("baseline-lqr", "controller.r=[1e-300,1e-300]"),
+    ("physical-ct-current", "current.speed_U=1e12"),
+])
+def test_huge_and_tiny_numbers_are_one_line_or_finite(capsys, tmp_path, scenario, assignment):
+    run = ("run", "--scenario", scenario, "--set", assignment, "--set", "settings.t_final=0.3")
+    _finite_outputs(*cli(capsys, *run, "--json"), None)
+    _finite_outputs(*cli(capsys, *run, "--out", tmp_path / "o"), tmp_path / "o")
+
+
+def test_lqr_with_a_vanishing_weight_prints_no_numpy_warning(capsys):
+    """q_y = 1e-300 made scipy's matrix balancing add "invalid value encountered in cast"
+    on stderr. The y gain goes as √q_y (5e-14 at q_y = 1e-30, balanced without a warning):
+    both runs are that of a vanishing y weight."""
+    run = ("run", "--scenario", "baseline-lqr", "--set", "settings.t_final=0.3", "--json",
+           "--set")
+    code, out, err = cli(capsys, *run, "controller.q=[1e-300,1,0,0]")
+    assert code == 0 and err == [], err
+    tiny = finite_json(out)
+    code, out, err = cli(capsys, *run, "controller.q=[1e-30,1,0,0]")
+    assert code == 0 and err == [], err
+    zero = finite_json(out)
+    for name in ("rms_error_y_L", "rms_error_psi_deg", "max_abs_rudder_cmd_deg"):
+        assert tiny[name] == pytest.approx(zero[name], rel=1e-9)
+
+
+def _nmpc_file(tmp_path, period: str, t_final: str) -> Path:
+    from auvtrack.config.scenarios import nmpc_builtin_path
+
+    text = nmpc_builtin_path("baseline-nmpc").read_text()
+    text = re.sub(r"(?m)^control_period = \S+", f"control_period = {period}", text)
+    text = re.sub(r"(?m)^t_final = \S+", f"t_final = {t_final}", text)
+    path = tmp_path / f"nmpc-{period}.toml"
+    path.write_text(text)
+    return path
+
+
+NMPC_NOTICES = (*NOTICES, "auvtrack: building the NMPC solver")  # shown when it is slow
+
+
+def test_nmpc_control_period_beyond_a_stable_rk4_step_is_one_line(capfd, tmp_path):
+    """control_period = 1e12 T exited 0 after 49 CasADi warning lines (NaN predictions,
+    printed by CasADi itself: capfd reads the process's stderr)."""
+    code = main(["nmpc", "--scenario", str(_nmpc_file(tmp_path, "1e12", "2.4")), "--json"])
+    cap = capfd.readouterr()
+    lines = [ln for ln in cap.err.splitlines() if not ln.startswith(NMPC_NOTICES)]
+    one_line_error(code, lines, "control_period / substeps = 5e+11 T", "RK4", "substeps")
+    assert cap.out == ""
+    # 2.4 T in 2 substeps: |λ| h = 2.14 /T x 1.2 T = 2.57, inside RK4's stability region
+    code = main(["nmpc", "--scenario", str(_nmpc_file(tmp_path, "2.4", "2.4")), "--json"])
+    cap = capfd.readouterr()
+    lines = [ln for ln in cap.err.splitlines() if not ln.startswith(NMPC_NOTICES)]
+    assert code == 0 and lines == [], lines
+    record = finite_json(cap.out)
+    assert record["solves"] == 1 and record["verdict"] == "stable"
+
+
+def test_time_stretch_of_a_fast_reference_is_bounded_and_scale_invariant(capsys):
+    """shaping = "both" on ω = 180 rad/T took 35 s to load, a feasibility call 111 s. A
+    stretch s of ω over [0, t] is the stretch s/2 of ω/2 over [0, 2t] (the same content):
+    the searched stretches agree to the bisection's tolerance."""
+    def stretch(omega, t_final):
+        code, out, err = cli(capsys, "feasibility", "--scenario", "seed-ct", "--set",
+                             f"omega={omega}", "--set", f"settings.t_final={t_final}", "--json")
+        assert code == 0 and err == [], err
+        return finite_json(out)["time_scale"]
+
+    fast = stretch(180, 1)
+    assert fast > 100 and fast == pytest.approx(2 * stretch(90, 2), rel=1e-9)
+    code, out, err = cli(capsys, "feasibility", "--scenario", "seed-ct", "--set",
+                         'reference.shaping="both"', "--set", "omega=180", "--set",
+                         "settings.t_final=1", "--json")
+    assert code == 0 and err == [], err
+    shaped = finite_json(out)
+    assert shaped["trajectory_max_rudder_deg"] <= 30 * 0.9 * (1 + 1e-9)  # the 10 % margin
+    assert shaped["trajectory_within_limit"]
+
+
+def test_a_shaping_search_too_large_stops_with_one_line(capsys, monkeypatch):
+    """The search draws at most SEARCH_SAMPLES samples of the demand (lowered here so that
+    the test is quick): then one line says which search stopped, and why."""
+    from auvtrack.model import shaping
+
+    monkeypatch.setattr(shaping, "SEARCH_SAMPLES", 500_000)
+    code, out, err = cli(capsys, "run", "--scenario", "seed-ct", "--set",
+                         'reference.shaping="join"', "--set", "omega=180", "--json")
+    one_line_error(code, err, 'reference.shaping = "join"', "searching a transition",
+                   "stopped at 5e+05 samples", "180 rad/T", "settings.t_final")
+    assert out == ""

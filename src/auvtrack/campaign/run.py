@@ -196,6 +196,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
     pieces of work, never in the middle of a write.
     """
     out = io.check_output_dir(out)  # ValueError (one line) before any computing
+    io.recover_result_set(out)  # final files a killed run left half swapped: put right
     threads = thread_count(workers) if scheduler is None else max(1, workers or os.cpu_count())
     check_feasible(spec, threads)
     stream = stream if stream is not None else sys.stderr
@@ -310,9 +311,9 @@ def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset,
                   units: str | None = None) -> tuple[dict, xr.Dataset]:
     """summary.csv (and its metadata), aggregate.json, figure.png and results.nc in
     ``units`` (default: the base scenario's settings.units), from the normalized ``ds``:
-    the previous set is removed first and results.nc written last, so a folder never holds
-    final files of two versions of the campaign side by side. Returns the aggregate and
-    the Dataset written."""
+    the five swapped in at once (:func:`store.replace_final_files`), so a folder never
+    holds final files of two versions of the campaign side by side, even if the process
+    is killed. Returns the aggregate and the Dataset written."""
     from auvtrack.campaign import si
     from auvtrack.plotting.campaign import campaign_figure
 
@@ -332,18 +333,14 @@ def write_outputs(spec: CampaignSpec, out: Path, ds: xr.Dataset,
              "aggregate.json": io.to_json(aggregate).encode(),
              "figure.png": campaign_figure(ds, aggregate, spec.base.rudders.limit_deg)}
     with store.uninterrupted():
-        for name in store.FINAL_FILES:
-            (out / name).unlink(missing_ok=True)
-        for name, data in files.items():
-            io.atomic_write_bytes(out / name, data)
-        store.write_netcdf(out / "results.nc", ds)
+        store.replace_final_files(out, files, ds)  # the five swapped in at once
     return aggregate, ds
 
 
 def replay(spec: CampaignSpec, run: int, save_every: int | None = None):
     """Run ``run`` of the campaign again, with its full time series (a ``Result`` whose
     scenario is named "NAME run RUN")."""
-    from auvtrack.engine.batch import simulate_batch
+    from auvtrack.engine.entry import simulate_batch
 
     if not 0 <= run < spec.runs:
         raise ConfigError(f"--replay {run}: the campaign has runs 0 .. {spec.runs - 1}")

@@ -12,7 +12,8 @@
 
 A file is written to a temporary name beside its target, flushed to disk and renamed,
 with Ctrl-C held back until it is in place: a killed process leaves at worst a
-``.*.part`` file, removed on the next start. A lock (``OUT/.lock``, ``filelock``) keeps
+``.*.part`` file, removed on the next start. The five final files are swapped in
+together (:func:`replace_final_files`): OUT holds the old set or the new one. A lock (``OUT/.lock``, ``filelock``) keeps
 two processes from writing the same directory.
 """
 from __future__ import annotations
@@ -21,9 +22,12 @@ import contextlib
 import errno
 import hashlib
 import json
+import os
 import re
 import shutil
 import signal
+import stat
+import tempfile
 import threading
 from pathlib import Path
 
@@ -216,6 +220,86 @@ CAMPAIGN_FILES = ("chunks", "results.nc", "summary.csv", "summary.csv-metadata.j
                   "aggregate.json", "figure.png", "spec.json", ".lock")
 FINAL_FILES = ("summary.csv", "summary.csv-metadata.json", "aggregate.json", "figure.png",
                "results.nc")
+
+
+def _carry_over(source: Path, target: Path, skip=lambda name: False) -> None:
+    """``target`` (a new folder) made to hold what ``source`` holds but the names ``skip``
+    claims, each file hard-linked (the same file, nothing copied; copied where the file
+    system has no hard links)."""
+    for p in source.iterdir():
+        if skip(p.name):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            (target / p.name).mkdir(mode=stat.S_IMODE(p.stat().st_mode))
+            _carry_over(p, target / p.name)
+            _fsync(target / p.name)
+        else:
+            try:
+                os.link(p, target / p.name, follow_symlinks=False)
+            except OSError as e:
+                if e.errno not in (errno.EPERM, errno.EXDEV, errno.ENOTSUP, errno.EOPNOTSUPP,
+                                   errno.EMLINK):
+                    raise
+                shutil.copy2(p, target / p.name, follow_symlinks=False)
+
+
+def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset) -> None:
+    """Make ``files`` and ``results`` (as results.nc) OUT's final files, swapped in at once
+    with the rest of OUT unchanged (chunks, spec.json, replays, and ``.lock``, linked so
+    that the lock holds): a staging folder beside OUT is given them and a hard link to
+    every other entry of OUT, fsynced, then exchanged with OUT in one step
+    (:func:`config.files.exchange`, renameat2's RENAME_EXCHANGE), else by two renames
+    that :func:`config.files.recover_result_set` completes or rolls back at the next
+    start. A kill at any point leaves OUT with the whole old set or the whole new one.
+    Where OUT is a mount point (it cannot be renamed) the files are replaced one by one,
+    results.nc last."""
+    out = Path(out).absolute()
+    if out.stat().st_dev != out.parent.stat().st_dev:
+        for name in FINAL_FILES:
+            (out / name).unlink(missing_ok=True)
+        for name, data in files.items():
+            io.atomic_write_bytes(out / name, data)
+        write_netcdf(out / "results.nc", results)
+        return
+    io.recover_result_set(out)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    old = None
+    try:
+        _carry_over(out, stage, skip=lambda name: name in FINAL_FILES or _PART.match(name))
+        for name, data in files.items():
+            with open(stage / name, "wb") as f:
+                f.write(data)
+        results.to_netcdf(stage / "results.nc", engine=ENGINE)
+        for name in (*files, "results.nc"):
+            with open(stage / name, "rb+") as f:
+                os.fsync(f.fileno())
+            os.chmod(stage / name, io.FILE_MODE)
+        os.chmod(stage, stat.S_IMODE(out.stat().st_mode))
+        _fsync(stage)
+        if io.exchange(stage, out):  # one step: the old set is now at stage
+            _fsync(out.parent)
+            shutil.rmtree(stage, ignore_errors=True)
+            return
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+        os.rename(out, old / out.name)
+        os.rename(stage, out)
+        _fsync(out.parent)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if old is not None and (old / out.name).exists() and not out.exists():
+            os.rename(old / out.name, out)
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _fsync(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def check_folder(out: Path, spec_hash: str) -> None:

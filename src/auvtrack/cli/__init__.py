@@ -17,7 +17,7 @@ import threading
 import warnings
 
 from auvtrack.cli import (campaign, common, feasibility, identify, library, maneuver, nmpc,
-                          reproduce, run)
+                          reproduce, ros2, run, tune)
 from auvtrack.cli.common import (_CREATED, EXIT_DISK_FULL, EXIT_INTERRUPTED, EXIT_USAGE, Parser,
                                  UsageError, _interrupted, print_error)
 from auvtrack.engine import interrupt
@@ -43,6 +43,10 @@ COMMANDS = {
              "run the constrained NMPC baseline (needs the nmpc extra)"),
     "identify": (identify.add_arguments, identify.run,
                  "identify a vehicle's derivatives from trial logs, with their uncertainty"),
+    "ros2": (ros2.add_arguments, ros2.run,
+             "the plant or the controller as a ROS 2 node (needs the ros extra)"),
+    "tune": (tune.add_arguments, tune.run,
+             "tune a law's gains against a spec's uncertainty, verified on fresh runs"),
 }
 
 

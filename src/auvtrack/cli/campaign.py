@@ -86,7 +86,18 @@ def montecarlo(args) -> int:
     from auvtrack.config.spec import load_spec
 
     spec = load_spec(args.spec, runs=args.runs, seed=args.seed, chunk_runs=args.chunk_runs)
-    out = cli.output_dir(args.out or Path(f"{spec.name}-results"))
+    if args.replay is None:  # a replay is one run, flown on the estimate
+        from auvtrack.engine.simulate import refuse_estimator
+
+        refuse_estimator(spec.base, "a campaign (auvtrack montecarlo)")
+    out = args.out or Path(f"{spec.name}-results")
+    cli._not_the_working_folder(out, "--out")  # the final files are swapped in with OUT
+    try:  # before output_dir makes OUT: final files a killed run left half swapped
+        io.recover_result_set(out)
+    except OSError as e:
+        raise cli.UsageError(f"--out {out}: cannot tidy the previous results "
+                             f"({e.strerror or e})") from None
+    out = cli.output_dir(out)
     if args.replay is not None:
         folder = cli.output_dir(out / f"replay-{args.replay}", owned=RUN_FILES.__contains__)
         result = replay(spec, args.replay)  # its scenario is named "NAME run RUN"

@@ -46,10 +46,13 @@ def _control():
 def _lqr_gains(q, r, design):
     control = _control()
     a, b = cruise_linearization(design)
-    try:
-        k, _, e = control.lqr(a, b, np.diag(q), np.diag(r))
+    try:  # scipy's matrix balancing casts unused NaN indices when a weight is tiny: no warning
+        with np.errstate(invalid="ignore"):
+            k, _, e = control.lqr(a, b, np.diag(q), np.diag(r))
     except Exception as exc:  # python-control's solver errors (not stabilizable, ...)
         raise ValueError(f"LQR design failed: {exc}") from None
+    if not np.all(np.isfinite(k)):
+        raise ValueError("LQR design failed: the gains are not finite (weights too far apart)")
     k.setflags(write=False)
     e.setflags(write=False)
     return np.asarray(k), np.asarray(e)

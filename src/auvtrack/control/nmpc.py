@@ -33,6 +33,10 @@ from auvtrack.model.vehicle import Coefficients
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 NO_LIMIT_SCALE_DEG = 30.0  # rudder normalisation when the rudders are unlimited
+# |λ| h of an RK4 step at most this: the left half-disc of that radius lies inside RK4's
+# stability region (its boundary comes nearest the origin at 2.61), so the prediction of
+# every damped mode decays as the model's does instead of growing to inf and NaN
+RK4_STABLE_RADIUS = 2.6
 
 
 def _casadi():
@@ -72,6 +76,19 @@ class NMPC:
         check(1 <= self.substeps <= 50, "substeps must be between 1 and 50")
         check(1 <= self.max_iter <= 10000, "max_iter must be between 1 and 10000")
         positive("tol", self.tol)
+        self._check_prediction_step()
+
+    def _check_prediction_step(self) -> None:
+        """The RK4 step of the prediction resolves the design model's fastest sway/yaw mode
+        (eigenvalues of u a, Eqs. 21-22): a longer one predicts states that grow to inf."""
+        step = self.control_period / self.substeps
+        rate = float(np.max(np.abs(np.linalg.eigvals(
+            self.design.u * np.asarray(self.design.model_matrices()["a"])))))
+        longest = RK4_STABLE_RADIUS / rate if rate > 0 else math.inf
+        check(step <= longest, f"control_period / substeps = {step:.4g} T is too long an RK4 "
+              f"step for the prediction: the design model's fastest mode ({rate:.3g} /T) "
+              f"allows at most {longest:.3g} T; use a shorter control_period or more "
+              "substeps (at most 50)")
 
 
 @dataclass(frozen=True)
@@ -141,7 +158,8 @@ class NMPCController:
         w_all = ca.vertcat(ca.vec(X), ca.vec(U))
         nlp = {"x": w_all, "f": cost, "g": ca.vertcat(*g),
                "p": ca.vertcat(x0, yref, pref, uprev)}
-        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+        opts = {"print_time": False, "show_eval_warnings": False,  # a NaN is a failed solve
+                "ipopt.print_level": 0, "ipopt.sb": "yes",
                 "ipopt.max_iter": config.max_iter, "ipopt.tol": config.tol,
                 "ipopt.constr_viol_tol": 1e-9, "ipopt.bound_relax_factor": 0.0,
                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3}

@@ -8,10 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvtrack.model import shaping
+from auvtrack.schema import ConfigError
 from auvtrack.model.actuators import Rudders
 from auvtrack.model.references import ShapedReference
 from auvtrack.model.disturbances import SensorNoise
-from auvtrack.engine.simulate import Result, Scenario, simulate
+from auvtrack.engine.entry import simulate
+from auvtrack.engine.simulate import Result, Scenario
 from auvtrack.model.vehicle import Vehicle
 
 SEED_LIMIT_DEG = 30.0          # §4.4's "conventional value" for an unlimited scenario
@@ -150,9 +152,12 @@ def analyse(scenario: Scenario, limit_deg: float | None = None,
     h = shaping.sample_step(packed, t_end)
     t = np.linspace(0.0, t_end, int(math.ceil(t_end / h)) + 1)
     ds, db = shaping.inverse_rudders_deg(shaping.evaluate_packed(packed, t), c)
+    try:
+        stretch = shaping.time_scale(scenario.reference, c, limit, t_end)
+    except ConfigError as e:  # a search too large to run
+        raise ConfigError(f"{scenario.name}: feasibility: {e}") from None
     return Feasibility(
-        scenario, limit, source, t, ds, db, shaping.demand_packed(packed, c, t_end),
-        shaping.time_scale(scenario.reference, c, limit, t_end),
+        scenario, limit, source, t, ds, db, shaping.demand_packed(packed, c, t_end), stretch,
         transient_demand(scenario, window_T), used_window_T(scenario, window_T),
         slow_down(scenario))
 

@@ -34,6 +34,10 @@ JOIN_T_RANGE = (0.2, 200.0)
 JOIN_T_GRID = 80
 BISECTION_RTOL = 1e-11
 COS_MIN = 1e-3             # |cos ψ_d| below this: the demand is infinite (Eq. 25 singular)
+# a search (the stretch or the transition) samples the demand at most this often in all
+# (a few seconds); beyond, it stops with one line
+SEARCH_SAMPLES = 20_000_000
+PRESCREEN_STRIDE = 16      # a stretch search first reads every 16th sample of a demand
 
 
 def evaluate_packed(packed, t) -> np.ndarray:
@@ -157,6 +161,46 @@ def demand_series(ref: Reference, c: Coefficients, t: np.ndarray):
     return inverse_rudders_deg(evaluate_packed(ref.pack(), t), c)
 
 
+class _Search:
+    """The samples of the rudder demand a search draws: past SEARCH_SAMPLES it stops with
+    one line (``base``: the reference searched on, named in it)."""
+
+    def __init__(self, what: str, base, t_end: float):
+        self.what, self.base, self.t_end = what, base, t_end
+        self.samples = self.evaluations = 0
+
+    def _spend(self, n: int) -> None:
+        if self.samples + n > SEARCH_SAMPLES:
+            sines = self.base.pack()[0]
+            w = np.abs(sines[:, :, 1][sines[:, :, 0] != 0.0])
+            fast = (f"; its fastest sine ({w.max():.4g} rad/T) makes "
+                    f"{w.max() * self.t_end / (2 * math.pi):.4g} periods over {self.t_end:.4g} T"
+                    if w.size and w.max() > 0 else "")
+            raise ConfigError(f"searching {self.what} stopped at {SEARCH_SAMPLES:.3g} samples "
+                              f"of the rudder demand, after {self.evaluations} evaluations{fast}: "
+                              "shorten settings.t_final or slow the reference")
+        self.samples += n
+
+    def demand(self, packed, c: Coefficients, t_end: float) -> float:
+        """:func:`demand_packed`'s largest |δ|, counted."""
+        self._spend(int(math.ceil(t_end / sample_step(packed, t_end))) + 1)
+        self.evaluations += 1
+        return demand_packed(packed, c, t_end).max_deg
+
+    def within(self, packed, c: Coefficients, t_end: float, limit_deg: float) -> bool:
+        """``self.demand(...) <= limit_deg``, settled at a fraction of the cost when every
+        PRESCREEN_STRIDE-th of its samples already exceeds the limit somewhere (the demand
+        is at least its largest sample)."""
+        n = int(math.ceil(t_end / sample_step(packed, t_end)))
+        coarse = np.linspace(0.0, t_end, n + 1)[::PRESCREEN_STRIDE]  # a subset of its samples
+        self._spend(coarse.size)
+        ds, db = inverse_rudders_deg(evaluate_packed(packed, coarse), c)
+        if max(np.abs(ds).max(), np.abs(db).max()) > limit_deg:
+            self.evaluations += 1
+            return False
+        return self.demand(packed, c, t_end) <= limit_deg
+
+
 def _bisect(feasible, lo: float, hi: float) -> float:
     """Boundary between an infeasible ``lo`` and a feasible ``hi`` (returns a feasible x)."""
     while hi - lo > BISECTION_RTOL * hi:
@@ -178,8 +222,11 @@ def time_scale(ref: Reference, c: Coefficients, limit_deg: float, t_end: float) 
     ``limit_deg`` on both rudders over the same content; None if no s ≤ MAX_TIME_SCALE
     does (searched on a geometric grid of ratio TIME_SCALE_RATIO, then bisected)."""
 
-    def ok(s):
-        return scaled_demand(ref, c, t_end, s) <= limit_deg
+    search = _Search(f"a time stretch (up to {MAX_TIME_SCALE:g}x)", ref, t_end)
+
+    def ok(s):  # scaled_demand(ref, c, t_end, s) <= limit_deg, counted
+        packed = ShapedReference(base=ref, time_scale=s).pack()
+        return search.within(packed, c, s * t_end, limit_deg)
 
     if ok(1.0):
         return 1.0
@@ -222,9 +269,11 @@ def join_length(ref: Reference, initial, c: Coefficients, limit_deg: float, t_en
     [0, t_end]: a geometric grid over JOIN_T_RANGE, then bisection on the first feasible
     interval; if none is feasible, the τ of the least demand (``feasible`` False)."""
 
+    search = _Search(f"a transition ({JOIN_T_RANGE[0]:g}-{JOIN_T_RANGE[1]:g} T)", ref, t_end)
+
     def need(tau):
         r = joined(ref, initial, c, tau, time_scale=time_scale)
-        return demand(r, c, max(t_end, tau)).max_deg
+        return search.demand(r.pack(), c, max(t_end, tau))
 
     grid = np.geomspace(*JOIN_T_RANGE, JOIN_T_GRID)
     best = (math.inf, grid[-1])
@@ -265,10 +314,18 @@ def shape(scenario, shaping: Shaping):
     truth vehicle's nominal coefficients, over the run [0, t_final]."""
     base = scenario.reference.base if isinstance(scenario.reference, ShapedReference) \
         else scenario.reference
-    c = scenario.vehicle.coefficients
-    limit = shaping_limit_deg(scenario)
+    try:
+        ref, outcome = _shape(shaping, base, scenario.vehicle.coefficients,
+                              shaping_limit_deg(scenario), scenario.settings.t_final,
+                              scenario.initial)
+    except ConfigError as e:  # a search too large to run: say where
+        raise ConfigError(f"{scenario.name}: reference.shaping = \"{shaping.mode}\": {e}") \
+            from None
+    return dataclasses.replace(scenario, reference=ref), outcome
+
+
+def _shape(shaping: Shaping, base, c: Coefficients, limit: float, t_end: float, initial):
     target = limit * (1.0 - shaping.margin)
-    t_end = scenario.settings.t_final
     s, found, reasons, feasible = 1.0, 1.0, [], True
     if shaping.scales_time:
         found = time_scale(base, c, target, t_end)
@@ -279,18 +336,18 @@ def shape(scenario, shaping: Shaping):
         s = found if found is not None else 1.0
     tau = jmax = None
     if shaping.joins:
-        j = join_length(base, scenario.initial, c, target, t_end, s)
+        j = join_length(base, initial, c, target, t_end, s)
         tau, jmax = j.tau_T, j.max_deg
         if not j.feasible:
             feasible = False
             reasons.append(f"no transition of {JOIN_T_RANGE[0]:g}-{JOIN_T_RANGE[1]:g} T keeps "
                            f"the demand within {target:.4g} deg (least: {j.max_deg:.4g} deg "
                            f"at {j.tau_T:.4g} T)")
-        ref = joined(base, scenario.initial, c, tau, time_scale=s, shaping=shaping)
+        ref = joined(base, initial, c, tau, time_scale=s, shaping=shaping)
     else:
         ref = ShapedReference(base=base, time_scale=s, shaping=shaping)
     if not shaping.scales_time and not shaping.joins:
         ref = base
     outcome = ShapingOutcome(shaping.mode, limit, target, found, tau, jmax, feasible,
                              "; ".join(reasons) or "within the limit")
-    return dataclasses.replace(scenario, reference=ref), outcome
+    return ref, outcome
