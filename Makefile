@@ -12,15 +12,21 @@ PY      = $(VENV)/bin/python
 .PHONY: demo test test-all bench docs clean
 
 # the reproduction needs the package and CasADi (its NMPC part) only; the tests need every extra.
-# --no-compile: modules are byte-compiled when first imported, not all at install (half its time)
+# uv installs them in ~15 s where pip takes ~100 s (given pip's indexes: tools/uv_args.py);
+# pip if uv cannot be had. Modules are byte-compiled when first imported, not at install.
+DEMO_EXTRAS = .[nmpc]
+TEST_EXTRAS = .[test,bench,nmpc,envs,video,ros]
+install = $(PY) -m pip install -q uv && $(VENV)/bin/uv pip install -q --python $(PY) \
+	$$($(PY) tools/uv_args.py) -e '$(1)' || $(PY) -m pip install -q --no-compile -e '$(1)'
+
 $(VENV)/.installed-demo: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --no-compile -e '.[nmpc]'
+	$(call install,$(DEMO_EXTRAS))
 	touch $@
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --no-compile -e '.[test,bench,nmpc,envs,video,ros]'
+	$(call install,$(TEST_EXTRAS))
 	touch $@ $(VENV)/.installed-demo
 
 demo: $(VENV)/.installed-demo

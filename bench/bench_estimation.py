@@ -10,7 +10,7 @@ import sys
 import time
 
 from auvtrack.config.scenarios import load_scenario
-from auvtrack.engine.simulate import simulate
+from auvtrack.engine.entry import simulate
 
 
 def best(fn, repeats):

@@ -158,7 +158,7 @@ def _matmul(a, b, out, n):
             out[i, j] = acc
 
 
-@jit(inline="always")
+@jit  # not inlined: predict calls it three times, one copy compiles
 def _rk4(f, x, h, out):
     """``out`` ← one classical RK4 step of the model over ``h`` from ``x`` (``out`` may be
     ``x``) with the held command; work vectors 0-4."""
@@ -227,6 +227,10 @@ def predict(f, h):
         for j in range(5):
             eps = 16.0 / 15.0 * (x[j] - half[j])
             P[j, j] += eps * eps * (f.fp[FP_DISC] if j >= V else 1.0)
+
+
+ROWS = np.arange(3)  # update's row counts and flags read from arrays, not literals:
+ANGLE = np.array([False, True])  # one compile of update for every call site
 
 
 @jit
@@ -345,7 +349,7 @@ def sense_and_update(f, k, t, h, seed, run):
                     z[a] = f.sst[j, SS_PEND_X + a]
                     hx[a] = x[icl + a]
                 Rm[0, 0], Rm[0, 1], Rm[1, 0], Rm[1, 1] = p[SP_R], 0.0, 0.0, p[SP_R]
-                nis, ok = update(f, 2, z, hx, H, Rm, p[SP_GATE], False)
+                nis, ok = update(f, ROWS[2], z, hx, H, Rm, p[SP_GATE], ANGLE[0])
                 _log(f, t, j, nis, 2.0, ok)
                 f.sst[j, SS_PEND_K] = -1.0
         if k % every != 0:
@@ -359,7 +363,7 @@ def sense_and_update(f, k, t, h, seed, run):
             hx[0] = x[PSI]
             H[0, PSI] = 1.0
             Rm[0, 0] = p[SP_R]
-            nis, ok = update(f, 1, z, hx, H, Rm, p[SP_GATE], True)
+            nis, ok = update(f, ROWS[1], z, hx, H, Rm, p[SP_GATE], ANGLE[1])
             _log(f, t, j, nis, 1.0, ok)
         elif kind == S_GYRO:
             z[0] = truth[R] + truth[T_BIAS] + p[SP_STD] * g0
@@ -368,7 +372,7 @@ def sense_and_update(f, k, t, h, seed, run):
             if ib >= 0:
                 H[0, ib] = 1.0
             Rm[0, 0] = p[SP_R]
-            nis, ok = update(f, 1, z, hx, H, Rm, p[SP_GATE], False)
+            nis, ok = update(f, ROWS[1], z, hx, H, Rm, p[SP_GATE], ANGLE[0])
             _log(f, t, j, nis, 1.0, ok)
         elif kind == S_DVL:
             u1, _ = _unit_pair(seed, run, k, pair + 1)
@@ -388,7 +392,7 @@ def sense_and_update(f, k, t, h, seed, run):
                     H[0, ic] = -se
                     H[0, ic + 1] = ce
             Rm[0, 0] = p[SP_R]
-            nis, ok = update(f, 1, z, hx, H, Rm, p[SP_GATE], False)
+            nis, ok = update(f, ROWS[1], z, hx, H, Rm, p[SP_GATE], ANGLE[0])
             _log(f, t, j, nis, 1.0, ok)
         else:  # a position fix
             if p[SP_IGNORED] != 0.0:  # dead reckoning
@@ -418,7 +422,7 @@ def sense_and_update(f, k, t, h, seed, run):
             H[0, 0] = 1.0
             H[1, 1] = 1.0
             Rm[0, 0], Rm[0, 1], Rm[1, 0], Rm[1, 1] = p[SP_R], 0.0, 0.0, p[SP_R]
-            nis, ok = update(f, 2, z, hx, H, Rm, p[SP_GATE], False)
+            nis, ok = update(f, ROWS[2], z, hx, H, Rm, p[SP_GATE], ANGLE[0])
             _log(f, t, j, nis, 2.0, ok)
 
 
@@ -557,6 +561,12 @@ def law_state_step(f, k, t, h, cp, stern, bow, state_rate, post_step):
     post_step(cp, f.law_z)
 
 
+# the plant loop's ``external`` and ``table_i0`` read from arrays: as literals they would
+# type a second copy of the whole loop instead of the one compiled for every run
+EXTERNAL = np.array([True])
+EXTERNAL_I0 = np.zeros(1, np.int64)
+
+
 def run_estimated(command, state_rate, post_step, p_command, p_state_rate, p_post_step,
                   inp, cfg, st, out, scratch, f, cp, k0, n_samples, hold, ext_cmd, no_table):
     """Control samples k0 .. k0 + n_samples - 1 of a run on the estimate, all compiled:
@@ -580,8 +590,8 @@ def run_estimated(command, state_rate, post_step, p_command, p_state_rate, p_pos
         law_state_step(f, k, t, h, cp, stern, bow, state_rate, post_step)
         ext_cmd[0] = stern
         ext_cmd[1] = bow
-        _plant_steps(p_command, p_state_rate, p_post_step, inp, cfg, st, out, hold, True,
-                     ext_cmd, scratch, no_table, 0)
+        _plant_steps(p_command, p_state_rate, p_post_step, inp, cfg, st, out, hold,
+                     EXTERNAL[0], ext_cmd, scratch, no_table, EXTERNAL_I0[0])
     return k0 + n_samples
 
 
