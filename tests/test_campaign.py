@@ -1142,6 +1142,7 @@ def _wait_for(predicate, proc, seconds=120.0):
         time.sleep(0.01)
 
 
+@pytest.mark.slow  # repeats the Ctrl-C of test_ctrl_c_keeps_finished_chunks_and_says_how_to_resume
 def test_sigint_stops_a_campaign_within_a_second_every_time(tmp_path):
     from filelock import FileLock
 

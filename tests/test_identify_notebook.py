@@ -8,6 +8,7 @@ pytest.importorskip("nbformat")
 pytest.importorskip("nbclient")
 
 
+@pytest.mark.slow  # the tutorial's code runs in the default profile (tests/test_docs.py)
 def test_identify_vehicle_notebook_executes(monkeypatch):
     outputs, text = execute("identify_vehicle.ipynb", monkeypatch)
     assert images(outputs) == 2  # the identification figure, the drawn plants

@@ -193,10 +193,10 @@ def test_a_law_that_allocates_falls_back_from_the_inlined_loop():
     assert batch.metrics[0] == simulate(mine).metrics
 
 
+@pytest.mark.slow  # each inlined loop compiles for 20-30 s
 @pytest.mark.parametrize("name", [
     "seed-adaptive",  # the law with a state, a projection and the most arithmetic
-    *(pytest.param(n, marks=pytest.mark.slow)  # each inlined loop compiles for ~20 s
-      for n in ("seed-ct", "seed-sliding", "baseline-pid", "path-straight-los"))])
+    "seed-ct", "seed-sliding", "baseline-pid", "path-straight-los"])
 def test_the_generic_and_the_inlined_loop_agree_bit_for_bit(name):
     sc = short(name)
     generic = Simulation(sc, loop="generic").run()

@@ -7,6 +7,7 @@ pytest.importorskip("nbformat")
 pytest.importorskip("nbclient")
 
 
+@pytest.mark.slow  # the tutorial's code runs in the default profile (tests/test_docs.py)
 def test_own_controller_notebook_executes(monkeypatch):
     outputs, text = execute("own_controller.ipynb", monkeypatch)
     assert images(outputs) == 3  # the comparison, the Monte Carlo histogram, the sweep
