@@ -243,8 +243,10 @@ def _carry_over(source: Path, target: Path, skip=lambda name: False) -> None:
                 shutil.copy2(p, target / p.name, follow_symlinks=False)
 
 
-def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset) -> None:
-    """Make ``files`` and ``results`` (as results.nc) OUT's final files, swapped in at once
+def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset | None = None,
+                        final: tuple[str, ...] = FINAL_FILES) -> None:
+    """Make ``files`` and ``results`` (as results.nc, if given) OUT's final files (the names
+    ``final``: a campaign's by default; a tuning study's too), swapped in at once
     with the rest of OUT unchanged (chunks, spec.json, replays, and ``.lock``, linked so
     that the lock holds): a staging folder beside OUT is given them and a hard link to
     every other entry of OUT, fsynced, then exchanged with OUT in one step
@@ -255,22 +257,26 @@ def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset)
     results.nc last."""
     out = Path(out).absolute()
     if out.stat().st_dev != out.parent.stat().st_dev:
-        for name in FINAL_FILES:
+        for name in final:
             (out / name).unlink(missing_ok=True)
         for name, data in files.items():
             io.atomic_write_bytes(out / name, data)
-        write_netcdf(out / "results.nc", results)
+        if results is not None:
+            write_netcdf(out / "results.nc", results)
         return
     io.recover_result_set(out)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
     old = None
     try:
-        _carry_over(out, stage, skip=lambda name: name in FINAL_FILES or _PART.match(name))
+        _carry_over(out, stage, skip=lambda name: name in final or _PART.match(name))
         for name, data in files.items():
             with open(stage / name, "wb") as f:
                 f.write(data)
-        results.to_netcdf(stage / "results.nc", engine=ENGINE)
-        for name in (*files, "results.nc"):
+        written = tuple(files)
+        if results is not None:
+            results.to_netcdf(stage / "results.nc", engine=ENGINE)
+            written += ("results.nc",)
+        for name in written:
             with open(stage / name, "rb+") as f:
                 os.fsync(f.fileno())
             os.chmod(stage / name, io.FILE_MODE)

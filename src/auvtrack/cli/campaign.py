@@ -7,26 +7,13 @@ from pathlib import Path
 
 from auvtrack.cli import common as cli
 from auvtrack.cli.run import RUN_FILES, write_run_files
-
 from auvtrack.config import files as io
 from auvtrack.schema import ConfigError
 
 EXIT_DISK_FULL = cli.EXIT_DISK_FULL
 
 
-def _whole(low: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if v < low:
-            raise argparse.ArgumentTypeError(f"expected a number >= {low}, got {text!r}")
-        return v
-    return parse
-
-
-_count, _seed = _whole(1), _whole(0)
+_count, _seed = cli.whole_number(1), cli.whole_number(0)
 
 
 def add_montecarlo(p):

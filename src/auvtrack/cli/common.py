@@ -24,6 +24,19 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message if self.prog == "auvtrack" else f"{self.prog}: {message}")
 
 
+def whole_number(low: int):
+    """An argparse type: a whole number >= ``low``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected a number >= {low}, got {text!r}")
+        return v
+    return parse
+
+
 def one_line(text: str) -> str:
     """``text`` with every character that is not printable (a newline, a control character
     from a user's value, a line separator) written as its escape, so that it is one line."""

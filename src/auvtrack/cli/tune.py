@@ -9,18 +9,6 @@ from pathlib import Path
 from auvtrack.cli import common as cli
 
 
-def _whole(low: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if v < low:
-            raise argparse.ArgumentTypeError(f"expected a number >= {low}, got {text!r}")
-        return v
-    return parse
-
-
 def _fraction(text: str) -> float:
     try:
         v = float(text)
@@ -44,24 +32,24 @@ def add_arguments(p):
     p.add_argument("--max-failure-rate", type=_fraction, default=0.05, metavar="P",
                    help="the failure rate a candidate may have on the tuning runs (default "
                         "0.05; failure as the spec's [failure] defines it)")
-    p.add_argument("--candidates", type=_whole(1), default=40, metavar="N",
+    p.add_argument("--candidates", type=cli.whole_number(1), default=40, metavar="N",
                    help="gains evaluated (default 40); more extend a finished study")
-    p.add_argument("--runs", type=_whole(1), default=200, metavar="M",
+    p.add_argument("--runs", type=cli.whole_number(1), default=200, metavar="M",
                    help="tuning runs per candidate: runs 0 .. M-1 of the spec's seed, the same "
                         "for every candidate (default 200)")
-    p.add_argument("--seed", type=_whole(0), help="the spec's seed for the tuning runs "
+    p.add_argument("--seed", type=cli.whole_number(0), help="the spec's seed for the tuning runs "
                                                   "(default: the spec's)")
-    p.add_argument("--sampler-seed", type=_whole(0), default=0,
+    p.add_argument("--sampler-seed", type=cli.whole_number(0), default=0,
                    help="seed of the optimizer (Optuna's TPE sampler; default 0)")
-    p.add_argument("--verify-runs", type=_whole(0), default=1000, metavar="N",
+    p.add_argument("--verify-runs", type=cli.whole_number(0), default=1000, metavar="N",
                    help="fresh runs flown by the best and by the untuned gains (default 1000; "
                         "0: no verification)")
-    p.add_argument("--verify-seed", type=_whole(0),
+    p.add_argument("--verify-seed", type=cli.whole_number(0),
                    help="seed of the fresh runs (default: the tuning seed + 1)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of the spec's base scenario (repeatable), e.g. "
                         "settings.t_final=20; the tuned spec keeps it")
-    p.add_argument("--workers", type=_whole(1), help="threads (default: all cores)")
+    p.add_argument("--workers", type=cli.whole_number(1), help="threads (default: all cores)")
     p.add_argument("--out", type=Path, help="results directory (default: NAME-tuning); a "
                                             "study's own folder is resumed")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,

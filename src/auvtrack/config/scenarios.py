@@ -90,18 +90,6 @@ def apply_override(data: dict, key: str, value, text: str) -> None:
         keys.set_path(data, path, value, where)
 
 
-def _raw(data, parts):
-    node = data
-    for part in parts:
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        else:
-            return None
-    return node
-
-
 def _write_out_lists(data: dict, path: str) -> None:
     parts = path.split(".")
     built = None
@@ -119,7 +107,7 @@ def _write_out_lists(data: dict, path: str) -> None:
             full = keys.get_value(built, ".".join(parts[:i]))
         except ConfigError:
             return
-        raw = _raw(data, parts[:i])
+        raw = keys.raw_at(data, parts[:i])
         if isinstance(full, tuple) and not (isinstance(raw, list) and len(raw) == len(full)):
             keys.set_path(data, ".".join(parts[:i]),
                           [to_mapping(x) if dataclasses.is_dataclass(x) else x for x in full], "")

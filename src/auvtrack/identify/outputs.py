@@ -3,30 +3,14 @@ Monte Carlo spec drawing the identified derivatives around their estimates."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
+from auvtrack.config import files as io
 from auvtrack.identify.fit import METHOD, IdentificationResult
 from auvtrack.model.vehicle import COEFFICIENT_NAMES, library_names
 
 RESULT_FILES = ("vehicle.toml", "identification.json", "montecarlo-identified.toml",
                 "figure.png")
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ValueError(f"not a finite number: {v!r}")
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # a TOML basic string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 def _base_reference(result: IdentificationResult, base_source: str | None) -> str:
@@ -44,13 +28,13 @@ def vehicle_toml(result: IdentificationResult, base_source: str | None = None) -
     the estimates and an ``[identified_from]`` provenance block."""
     v = result.vehicle
     c = v.coefficients
-    lines = [f"name = {_toml_value(v.name)}",
-             f"description = {_toml_value(f'{result.base.name} with ' + ', '.join(result.identified) + ' identified from ' + ', '.join(e.log.name for e in result.experiments) if result.identified else f'{result.base.name}: nothing identified from the logs')}",
-             f"source = {_toml_value('auvtrack identify (grey-box output error) on the logs in [identified_from]; every other number as in ' + result.base.name + ': ' + result.base.source)}",
-             f"rudder_unit = {_toml_value(c.rudder_unit)}",
-             f"rudders = {_toml_value(v.rudders)}",
-             f"length_m = {_toml_value(float(v.length_m))}",
-             f"speed_m_per_s = {_toml_value(float(v.speed_m_per_s))}", "", "[coefficients]"]
+    lines = [f"name = {io.toml_value(v.name, infinite=False)}",
+             f"description = {io.toml_value(f'{result.base.name} with ' + ', '.join(result.identified) + ' identified from ' + ', '.join(e.log.name for e in result.experiments) if result.identified else f'{result.base.name}: nothing identified from the logs', infinite=False)}",
+             f"source = {io.toml_value('auvtrack identify (grey-box output error) on the logs in [identified_from]; every other number as in ' + result.base.name + ': ' + result.base.source, infinite=False)}",
+             f"rudder_unit = {io.toml_value(c.rudder_unit, infinite=False)}",
+             f"rudders = {io.toml_value(v.rudders, infinite=False)}",
+             f"length_m = {io.toml_value(float(v.length_m), infinite=False)}",
+             f"speed_m_per_s = {io.toml_value(float(v.speed_m_per_s), infinite=False)}", "", "[coefficients]"]
     for n in COEFFICIENT_NAMES:
         value = float(getattr(c, n))
         note = ""
@@ -59,22 +43,22 @@ def vehicle_toml(result: IdentificationResult, base_source: str | None = None) -
             note = (f"  # identified, standard error {se:.3g}" if se is not None
                     else f"  # free but not identified ({result.reasons.get(n, '')}): "
                          f"{result.base.name}'s value")
-        lines.append(f"{n} = {_toml_value(value)}{note}")
+        lines.append(f"{n} = {io.toml_value(value, infinite=False)}{note}")
     lines += ["", "[drag]"]
     for f in dataclasses.fields(v.drag):
         value = getattr(v.drag, f.name)
-        lines.append(f"{f.name} = {_toml_value(list(value) if isinstance(value, tuple) else value)}")
+        lines.append(f"{f.name} = {io.toml_value(list(value) if isinstance(value, tuple) else value, infinite=False)}")
     lines += ["", "[actuators]"]  # the base's rudder limit and servo (limit_deg may be inf)
     for f in dataclasses.fields(v.actuators):
         value = float(getattr(v.actuators, f.name))
-        lines.append(f"{f.name} = {'inf' if value == math.inf else _toml_value(value)}")
+        lines.append(f"{f.name} = {'inf' if value == math.inf else io.toml_value(value, infinite=False)}")
     lines += ["", "[identified_from]",
-              f"method = {_toml_value(METHOD)}",
-              f"date = {_toml_value(result.date)}",
-              f"base_vehicle = {_toml_value(_base_reference(result, base_source))}",
-              f"free = {_toml_value(list(result.free))}",
-              f"identified = {_toml_value(list(result.identified))}",
-              "logs = [" + ", ".join(_toml_value({"file": e.log.name, "sha256": e.log.sha256})
+              f"method = {io.toml_value(METHOD, infinite=False)}",
+              f"date = {io.toml_value(result.date, infinite=False)}",
+              f"base_vehicle = {io.toml_value(_base_reference(result, base_source), infinite=False)}",
+              f"free = {io.toml_value(list(result.free), infinite=False)}",
+              f"identified = {io.toml_value(list(result.identified), infinite=False)}",
+              "logs = [" + ", ".join(io.toml_value({"file": e.log.name, "sha256": e.log.sha256}, infinite=False)
                                      for e in result.experiments) + "]", ""]
     return "\n".join(lines)
 
@@ -97,23 +81,23 @@ def montecarlo_toml(result: IdentificationResult, base_source: str | None = None
                     if n[0] in "YN" and getattr(c, n) != getattr(result.base.coefficients, n)}
     base_ref = _base_reference(result, base_source)
     two = v.rudders == "stern and bow"
-    lines = [f"name = {_toml_value(v.name + '-montecarlo')}",
-             f"description = {_toml_value('the identified derivatives of ' + v.name + ' drawn together from their estimates and covariance, under a law designed on the identified model')}",
+    lines = [f"name = {io.toml_value(v.name + '-montecarlo', infinite=False)}",
+             f"description = {io.toml_value('the identified derivatives of ' + v.name + ' drawn together from their estimates and covariance, under a law designed on the identified model', infinite=False)}",
              f"runs = {runs}", f"seed = {seed}", "chunk_runs = 250", "series_interval_T = 0.5",
-             "", "[scenario]", f"name = {_toml_value(v.name)}", "",
+             "", "[scenario]", f"name = {io.toml_value(v.name, infinite=False)}", "",
              "[scenario.vehicle]  # the base vehicle with the identified derivatives",
-             f"base = {_toml_value(base_ref)}",
-             f"coefficients = {_toml_value(coefficients)}", "", "[scenario.controller]"]
+             f"base = {io.toml_value(base_ref, infinite=False)}",
+             f"coefficients = {io.toml_value(coefficients, infinite=False)}", "", "[scenario.controller]"]
     if two:
         lines += ['kind = "computed_torque"', "lambda = [2.0, 2.0]",
-                  f"design = {_toml_value(coefficients)}  # designed on the identified model",
+                  f"design = {io.toml_value(coefficients, infinite=False)}  # designed on the identified model",
                   "", "[scenario.reference]", 'kind = "sines"',
                   "y = [{ amplitude = 1.0, omega = 0.1 }]",
                   "psi = [{ amplitude_rad = 0.1, omega = 0.1, phase_deg = 90.0 }]",
                   "", "[scenario.initial]", "y = 0.0", "psi_deg = 5.729577951308232"]
     else:
         lines += ['kind = "heading_computed_torque"', "lambda = 2.0",
-                  f"design = {_toml_value(coefficients)}  # designed on the identified model",
+                  f"design = {io.toml_value(coefficients, infinite=False)}  # designed on the identified model",
                   "", "[scenario.reference]", 'kind = "sines"',
                   "psi = [{ amplitude_rad = 0.2, omega = 0.1 }]",
                   "", "[scenario.initial]", "psi_deg = 0.0"]
@@ -127,8 +111,8 @@ def montecarlo_toml(result: IdentificationResult, base_source: str | None = None
         lines += ["", ("[uncertain.identified]  # the estimates and their covariance "
                        "(identification.json), correlated draws"),
                   'dist = "mvnormal"',
-                  f"keys = {_toml_value([f'coefficients.{n}' for n in names])}",
-                  f"mean = {_toml_value([float(result.estimates[n]) for n in names])}",
-                  "cov = [" + ",\n       ".join(_toml_value([float(x) for x in row])
+                  f"keys = {io.toml_value([f'coefficients.{n}' for n in names], infinite=False)}",
+                  f"mean = {io.toml_value([float(result.estimates[n]) for n in names], infinite=False)}",
+                  "cov = [" + ",\n       ".join(io.toml_value([float(x) for x in row], infinite=False)
                                                 for row in cov) + "]"]
     return "\n".join(lines) + "\n"

@@ -129,6 +129,20 @@ def _missing_entry(prefix: str, part: str, n: int) -> ConfigError:
     return ConfigError(f"{prefix} has no entry {part!r} (it has {n})")
 
 
+def raw_at(data, parts) -> Any:
+    """The value at ``parts`` (a key's path, split at its dots) of raw TOML tables, None
+    where there is none yet."""
+    node = data
+    for part in parts:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            return None
+    return node
+
+
 def set_path(data: dict, path: str, value, where: str) -> None:
     """Set ``path`` (a full dotted path) to ``value`` in the raw tables ``data``; missing
     tables are created, a list entry must exist."""

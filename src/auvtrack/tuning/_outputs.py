@@ -2,12 +2,6 @@
 with its column sidecar), tuning.json and tuning.png."""
 from __future__ import annotations
 
-import json
-import math
-import os
-import re
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +13,6 @@ from auvtrack.config.provenance import provenance
 TUNING_FILES = ("tuned-spec.toml", "tuned-scenario.toml", "history.csv",
                 "history.csv-metadata.json", "tuning.png", "tuning.json")  # tuning.json last
 FOLDER_FILES = (*TUNING_FILES, ".tuning-state.json", ".lock")
-_BARE = re.compile(r"[A-Za-z0-9_-]+")
 # units of the seed laws' gains (normalized: T = L/U), by the last part of a key
 _GAIN_UNITS = {"lambda": "1/T (a bandwidth: T = L/U, the time to travel one vehicle length "
                          "at the forward speed U)",
@@ -39,29 +32,6 @@ def gain_column(key: str) -> str:
 
 # --- TOML ------------------------------------------------------------------------------
 
-def _key(k: str) -> str:
-    return k if _BARE.fullmatch(k) else json.dumps(k, ensure_ascii=False)
-
-
-def toml_value(v) -> str:
-    """A TOML value (inline tables and arrays for nested data); inf as TOML's inf."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            raise ValueError("NaN has no place in a spec")
-        return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # a TOML basic string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
 def _is_table(v) -> bool:
     return isinstance(v, dict) and not ("dist" in v and not isinstance(v["dist"], dict))
 
@@ -76,9 +46,9 @@ def toml_document(data: dict, comment: str = "") -> str:
         nested = {k: v for k, v in table.items() if _is_table(v)}
         if prefix and (plain or not nested):
             lines.extend(["", f"[{prefix}]"])
-        lines.extend(f"{_key(k)} = {toml_value(v)}" for k, v in plain.items())
+        lines.extend(f"{io.toml_key(k)} = {io.toml_value(v)}" for k, v in plain.items())
         for k, v in nested.items():
-            emit(v, f"{prefix}.{_key(k)}" if prefix else _key(k))
+            emit(v, f"{prefix}.{io.toml_key(k)}" if prefix else io.toml_key(k))
 
     emit(data, "")
     return "\n".join(lines) + "\n"
@@ -200,8 +170,9 @@ def tuning_record(result, identity: dict) -> dict:
 
 
 def write_results(result) -> None:
-    """The result set in ``result.out``, swapped in at once (:func:`swap_in`): the folder
-    holds the previous set or this one, never a mix, even if the process is killed."""
+    """The result set in ``result.out``, swapped in at once with its journal and lock kept
+    (``campaign.store.replace_final_files``): the folder holds the previous set or this
+    one, never a mix, even if the process is killed."""
     from auvtrack.tuning._figure import tuning_figure
 
     out = Path(result.out)
@@ -213,65 +184,4 @@ def write_results(result) -> None:
              "tuning.png": tuning_figure(result),
              "tuning.json": io.to_json(result.record).encode()}
     with store.uninterrupted():
-        swap_in(out, files)
-
-
-_KEPT = (".tuning-state.json", ".lock")  # carried into the new set, linked (the lock holds)
-
-
-def swap_in(out: Path, files: dict[str, bytes]) -> None:
-    """Make ``files`` the results of the folder ``out``, its journal and lock kept: a
-    staging folder beside it is given the files and a hard link to each kept entry,
-    fsynced, and exchanged with ``out`` in one step (``config.files.exchange``), else by
-    two renames that ``config.files.recover_result_set`` completes or rolls back at the
-    next start. Where ``out`` cannot be renamed (a mount point) the files are replaced
-    one by one, tuning.json last."""
-    out = Path(out).absolute()
-    if out.stat().st_dev != out.parent.stat().st_dev:
-        for name in TUNING_FILES:
-            (out / name).unlink(missing_ok=True)
-        for name in TUNING_FILES:
-            io.atomic_write_bytes(out / name, files[name])
-        return
-    io.recover_result_set(out)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
-    old = None
-    try:
-        for name in _KEPT:
-            if (out / name).is_file():
-                try:
-                    os.link(out / name, stage / name)
-                except OSError:  # a file system without hard links
-                    shutil.copy2(out / name, stage / name)
-        for name in TUNING_FILES:
-            with open(stage / name, "wb") as f:
-                f.write(files[name])
-                f.flush()
-                os.fsync(f.fileno())
-            os.chmod(stage / name, io.FILE_MODE)
-        os.chmod(stage, io.DIR_MODE)
-        _fsync_dir(stage)
-        if io.exchange(stage, out):  # one step: the previous set is now at stage
-            _fsync_dir(out.parent)
-            shutil.rmtree(stage, ignore_errors=True)
-            return
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-        os.rename(out, old / out.name)
-        os.rename(stage, out)
-        _fsync_dir(out.parent)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        if old is not None and (old / out.name).exists() and not out.exists():
-            os.rename(old / out.name, out)
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-
-
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+        store.replace_final_files(out, files, final=TUNING_FILES)  # journal and lock kept

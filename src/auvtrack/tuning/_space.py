@@ -171,7 +171,7 @@ def candidate_spec(spec: CampaignSpec, gains: dict[str, float], where: str = "")
         changes = {}
         for key, value in gains.items():
             for path in keys.mapping_targets(data["scenario"], key, key):
-                raw = _raw_value(data["scenario"], path)  # a list: every entry, its form kept
+                raw = keys.raw_at(data["scenario"], path.split("."))  # a list: every entry, its form kept
                 keys.set_path(data["scenario"], path, [float(value)] * len(raw)
                               if isinstance(raw, list) else float(value), key)
             for path in keys.targets(spec.base, key, key):
@@ -184,19 +184,6 @@ def candidate_spec(spec: CampaignSpec, gains: dict[str, float], where: str = "")
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}" if where else str(e)) from None
     return dataclasses.replace(spec, data=data, base=base)
-
-
-def _raw_value(data: dict, path: str):
-    """The value at a full path of raw scenario tables (None where there is none yet)."""
-    node = data
-    for part in path.split("."):
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        else:
-            return None
-    return node
 
 
 _WRITTEN_OUT: dict = {}
