@@ -232,7 +232,7 @@ def _carry_over(source: Path, target: Path, skip=lambda name: False) -> None:
         if p.is_dir() and not p.is_symlink():
             (target / p.name).mkdir(mode=stat.S_IMODE(p.stat().st_mode))
             _carry_over(p, target / p.name)
-            _fsync(target / p.name)
+            io.fsync_dir(target / p.name)
         else:
             try:
                 os.link(p, target / p.name, follow_symlinks=False)
@@ -281,15 +281,15 @@ def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset 
                 os.fsync(f.fileno())
             os.chmod(stage / name, io.FILE_MODE)
         os.chmod(stage, stat.S_IMODE(out.stat().st_mode))
-        _fsync(stage)
+        io.fsync_dir(stage)
         if io.exchange(stage, out):  # one step: the old set is now at stage
-            _fsync(out.parent)
+            io.fsync_dir(out.parent)
             shutil.rmtree(stage, ignore_errors=True)
             return
         old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
         os.rename(out, old / out.name)
         os.rename(stage, out)
-        _fsync(out.parent)
+        io.fsync_dir(out.parent)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         if old is not None and (old / out.name).exists() and not out.exists():
@@ -298,14 +298,6 @@ def replace_final_files(out: Path, files: dict[str, bytes], results: xr.Dataset 
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
-
-
-def _fsync(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def check_folder(out: Path, spec_hash: str) -> None:

@@ -35,7 +35,8 @@ UMASK = _read_umask()
 FILE_MODE, DIR_MODE = 0o666 & ~UMASK, 0o777 & ~UMASK  # what open() and mkdir() would give
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
+    """Make a folder's entries durable (its renames and new files)."""
     fd = os.open(folder, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -64,7 +65,7 @@ def atomic_write(path: Path, writer) -> None:
             os.fsync(f.fileno())
         os.chmod(tmp, FILE_MODE)  # mkstemp's 0600 → the mode open() would give
         os.replace(tmp, path)
-        _fsync_dir(path.parent)
+        fsync_dir(path.parent)
     except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
         raise _naming(e, path)
@@ -226,10 +227,10 @@ def replace_result_set(folder: Path, files: dict[str, bytes]) -> bool:
                 os.fsync(f.fileno())
             os.chmod(stage / name, FILE_MODE)
         os.chmod(stage, DIR_MODE)
-        _fsync_dir(stage)
+        fsync_dir(stage)
         replaced = folder.is_dir() and any(folder.iterdir())
         if folder.is_dir() and exchange(stage, folder):  # one step: old set now at stage
-            _fsync_dir(folder.parent)
+            fsync_dir(folder.parent)
             shutil.rmtree(stage, ignore_errors=True)
             return replaced
         if replaced:
@@ -239,7 +240,7 @@ def replace_result_set(folder: Path, files: dict[str, bytes]) -> bool:
         elif folder.is_dir():
             folder.rmdir()
         os.rename(stage, folder)
-        _fsync_dir(folder.parent)
+        fsync_dir(folder.parent)
     except BaseException as e:
         shutil.rmtree(stage, ignore_errors=True)
         if old is not None and (old / folder.name).exists() and not folder.exists():
