@@ -28,7 +28,8 @@ from types import FunctionType
 from typing import NamedTuple
 
 import numpy as np
-from numba import prange, types
+import numba
+from numba import types
 
 from auvtrack.core import jit
 
@@ -561,10 +562,11 @@ TABLE_STEPS = 8192
 def _run_rows(command, state_rate, post_step, inp, cfg, st, out, rows, n, external, ext_cmd,
               scratch, table, table_i0, shared):
     """:func:`_steps` of each run of ``rows`` of stacked inputs, states and outputs (leading
-    run axis), in parallel, run ``rows[k]`` with the scratch ``scratch[k]``; the runs marked
-    ``shared`` read their reference from ``table``."""
+    run axis), one after the other, run ``rows[k]`` with the scratch ``scratch[k]``; the runs
+    marked ``shared`` read their reference from ``table`` (:func:`advance_batch` spreads
+    the rows over threads)."""
     no_table = table[:0]
-    for k in prange(rows.shape[0]):
+    for k in range(rows.shape[0]):
         r = rows[k]
         _loop_steps(command, state_rate, post_step, _run_row(inp, r), cfg, _state_row(st, r),
                     _out_row(out, r), n, external[r], ext_cmd[r], scratch[k],
@@ -572,7 +574,7 @@ def _run_rows(command, state_rate, post_step, inp, cfg, st, out, rows, n, extern
 
 
 class Loop(NamedTuple):
-    """The RK4 loop compiled one way: a run (``single``) and runs in parallel (``rows``)."""
+    """The RK4 loop compiled one way: a run (``single``) and a block of runs (``rows``)."""
 
     single: object
     rows: object
@@ -583,9 +585,11 @@ LOOP_OPTIONS = dict(_nrt=False)
 
 # The loop for every law (the law's functions are arguments of a first-class function
 # type): compiled once, cached on disk. ``_run_rows`` calls the one compiled ``_steps``
-# (inlining it there would copy its whole IR, a minute of numba's time).
+# (inlining it there would copy its whole IR, a minute of numba's time); threads of
+# :func:`advance_batch`, not a parallel loop, run blocks of rows at once (numba's parallel
+# lowering of that loop took another 20 s to compile).
 _loop_steps = jit(_steps, **LOOP_OPTIONS)
-GENERIC_LOOP = Loop(_loop_steps, jit(_run_rows, parallel=True, **LOOP_OPTIONS))
+GENERIC_LOOP = Loop(_loop_steps, jit(_run_rows, **LOOP_OPTIONS))
 
 
 def inlined_loop() -> Loop:
@@ -594,7 +598,31 @@ def inlined_loop() -> Loop:
     single = jit(_steps, cache=False, **LOOP_OPTIONS)
     scope = {**_run_rows.__globals__, "_loop_steps": single}
     rows = FunctionType(_run_rows.__code__, scope, _run_rows.__name__)
-    return Loop(single, jit(rows, parallel=True, cache=False, **LOOP_OPTIONS))
+    return Loop(single, jit(rows, cache=False, **LOOP_OPTIONS))
+
+
+_POOL = None
+
+
+def _on_threads(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch, table,
+                i0, shared):
+    """``run_rows`` on ``numba.get_num_threads()`` contiguous blocks of ``rows`` at once (it
+    releases the GIL); each run's numbers are those of any other split."""
+    global _POOL
+    blocks = min(numba.get_num_threads(), rows.shape[0])
+    if blocks <= 1:
+        run_rows(*law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch, table, i0, shared)
+        return
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(numba.config.NUMBA_NUM_THREADS, "auvtrack-rows")
+    edges = np.linspace(0, rows.shape[0], blocks + 1).astype(np.int64)
+    futures = [_POOL.submit(run_rows, *law, inp, cfg, st, out, rows[a:b], n, external,
+                            ext_cmd, scratch[a:b], table, i0, shared[a:b])
+               for a, b in zip(edges[:-1], edges[1:])]
+    for f in futures:
+        f.result()
 
 
 def advance_batch(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch):
@@ -607,8 +635,8 @@ def advance_batch(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, 
     run's result stays bit for bit a single run's."""
     src, i0, shared = shared_reference(inp, st, rows)
     if src < 0 or shared.sum() < 2:
-        run_rows(*law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch, NO_TABLE,
-                 int(i0), shared)
+        _on_threads(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, scratch,
+                    NO_TABLE, int(i0), shared)
         return
     table = np.empty((min(n, TABLE_STEPS) + 1, 3, N_REF))
     done = 0
@@ -616,7 +644,8 @@ def advance_batch(run_rows, law, inp, cfg, st, out, rows, n, external, ext_cmd, 
         m = min(n - done, TABLE_STEPS)
         i = int(i0) + done
         reference_table(inp, src, cfg, i, min(i + m, cfg.n_steps), table)
-        run_rows(*law, inp, cfg, st, out, rows, m, external, ext_cmd, scratch, table, i, shared)
+        _on_threads(run_rows, law, inp, cfg, st, out, rows, m, external, ext_cmd, scratch,
+                    table, i, shared)
         done += m
         if done >= n or all_done(st, rows):
             break

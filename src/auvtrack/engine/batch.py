@@ -29,8 +29,7 @@ from auvtrack.engine.loops import check_loop, choose
 from auvtrack.engine.simulate import (KernelInputs, PieceSizer, Result, Scenario, allocate_outputs,
                         allocate_states, metrics_from, refuse_estimator, result_from, row)
 
-# The threading layer hands each thread one contiguous block of runs (OpenMP's static
-# schedule; numba's parallel chunk size does not make it dynamic). Runs that fail early are
+# ``core.sim.advance_batch`` hands each thread one contiguous block of runs. Runs that fail early are
 # short, and neighbours in a sweep tend to fail together, so each group's runs are put in a
 # fixed pseudo-random order first: every block then gets a fair share of long and short
 # runs. Results do not depend on the order (runs are independent).
