@@ -1,8 +1,9 @@
 """Compile (or load from the disk cache) what many scenarios will run, before their runs.
 
 Every law runs in one compiled loop (``core.sim.GENERIC_LOOP``): a single run's, and the
-parallel loop of a batch around it. On a fresh machine the first compiles once, about
-20-30 s, the second then in a few seconds (it calls the first), and both load from numba's
+loop of a block of runs around it (a batch's threads each run one block). On a fresh
+machine the first compiles once, about 20-30 s, the second then in about 10 s (it calls
+the first), and both load from numba's
 disk cache in a fraction of a second afterwards. Each law compiles alone, in a fraction of a
 second. :func:`precompile` does all of it up front, so that a long job's progress starts
 when its runs do.
