@@ -7,20 +7,15 @@ truth, measured in the same run; the load average is printed beside each figure.
 import dataclasses
 import os
 import sys
-import time
 
 from auvtrack.config.scenarios import load_scenario
+from bench_kernel import best_of  # bench/ is on the path of a script run from it
 from auvtrack.engine.entry import simulate
 
 
 def best(fn, repeats):
     fn()  # warm (compile or load from the disk cache)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return best_of(fn, repeats)
 
 
 def main(repeats=5):
